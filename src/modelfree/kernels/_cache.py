@@ -42,8 +42,11 @@ SOURCES: tuple[Path, ...] = (
     _PACKAGE / "plants" / "textbook.py",
     _PACKAGE / "plants" / "piezo_model.py",
     _PACKAGE / "plants" / "helicopter_model.py",
+    *sorted((_PACKAGE / "realtime" / "engine" / "compiled").glob("*.py")),
+    _PACKAGE / "realtime" / "protocol.py",
 )
-"""The files the kernels compile from: the kernels package and the shared formulas."""
+"""The files the kernels compile from: the kernels package, the shared formulas, and the
+real-time engine's compiled cycle with the protocol layout it reads."""
 
 
 def source_digest(paths: Sequence[Path]) -> str:

@@ -23,7 +23,15 @@ from typing import Any
 from modelfree.realtime.settings import RunnerSettings
 from modelfree.realtime.shutdown import ControllerFaultError
 
-__all__ = ["OutputLimiter", "check_controller_limits"]
+__all__ = ["OutputLimiter", "changed_message", "check_controller_limits"]
+
+
+def changed_message(how: str, wanted: float, applied: float) -> str:
+    """The warning of the first output the runner ``how`` ("slewed", "clamped") changed."""
+    return (
+        f"the runner {how} the controller output {wanted!r} to {applied!r}: the controller "
+        "learns from its own output, not the applied one (counts in the run's limiter metadata)"
+    )
 
 
 class OutputLimiter:
@@ -83,9 +91,7 @@ class OutputLimiter:
         self.counts[how] += 1
         if self.counts[how] == 1:
             warnings.warn(
-                f"the runner {how} the controller output {wanted!r} to {applied!r}: the "
-                "controller learns from its own output, not the applied one (counts in the "
-                "run's limiter metadata)",
+                changed_message(how, wanted, applied),
                 RuntimeWarning,
                 stacklevel=4,  # the runner's loop, past __call__ and the cycle
             )

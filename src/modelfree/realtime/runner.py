@@ -68,6 +68,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from modelfree.realtime.backends import Backend
+from modelfree.realtime.engine import EngineChoice, choose_engine
 from modelfree.realtime.limiter import OutputLimiter, check_controller_limits
 from modelfree.realtime.log import COLUMNS, log_format, open_log
 from modelfree.realtime.reference import ReferenceWindow
@@ -167,8 +168,14 @@ def run_loop(
     extra: dict[str, Any] | None = None,
     stop: StopRequest | None = None,
     telemetry: TelemetryRing | None = None,
+    engine: str = "auto",
 ) -> RunResult:
     """Run ``controller`` against ``backend`` for ``cycles`` cycles at a fixed rate.
+
+    Two engines run the same cycle by the same rules (this module's docstring): the
+    compiled one (:mod:`modelfree.realtime.engine`: one numba loop in a worker thread,
+    Python supervising) and the Python one (this module's loop). They give the same
+    log on the same plant replies; :attr:`RunResult.engine` says which ran and why.
 
     Parameters
     ----------
@@ -203,6 +210,11 @@ def run_loop(
         :data:`~modelfree.realtime.telemetry.FIELDS`) after its output is written,
         e.g. for the live scope; the ring drops its oldest row rather than wait
         (:mod:`modelfree.realtime.telemetry`).
+    engine : {"auto", "compiled", "python"}
+        "auto" runs the compiled engine wherever the controller (a
+        :func:`modelfree.kernels.fast` twin), the backend and the clock allow it
+        (:mod:`modelfree.realtime.engine.select`), else the Python one; "compiled"
+        refuses a loop it cannot run.
 
     Returns
     -------
@@ -215,8 +227,9 @@ def run_loop(
     ------
     ValueError
         Bad ``cycles``, a log whose extension is no format, a run that would not
-        fit in memory, a reference that is not finite, or a controller whose
-        ``output_limits`` are looser than the runner's (see the module docstring).
+        fit in memory, a reference that is not finite, a controller whose
+        ``output_limits`` are looser than the runner's (see the module docstring),
+        or an ``engine`` that is none of the three or cannot run this loop.
     ImportError
         A Parquet log without pyarrow.
     PlantLostError, PlantBusyError, Exception
@@ -228,6 +241,7 @@ def run_loop(
     """
     settings = settings or RunnerSettings()
     _check_cycles(cycles)
+    choice = choose_engine(engine, controller, backend, clock)
     check_controller_limits(controller, settings)
     if log is not None:
         log_format(log, "run_loop: log")
@@ -236,11 +250,33 @@ def run_loop(
     _check_memory(ring, cycles)
     ref = ReferenceWindow(reference, cycles, horizon, settings.period, settings.log_block)
     metadata = {**_metadata(controller, backend, reference, settings), "extra": extra or {}}
+    metadata |= {"engine": choice.name, "engine_reason": choice.reason}
     stop = stop or StopRequest()
-    loop = _Loop(controller, backend, ref, horizon, settings, _allocate(ring), cycles, stop)
+    loop = _engine(choice)(
+        controller, backend, ref, horizon, settings, _allocate(ring), cycles, stop
+    )
     loop.telemetry = telemetry
     with stop.signals():
-        return loop.run(clock, log, metadata)
+        try:
+            return _tagged(loop.run(clock, log, metadata), choice)
+        except BaseException as error:
+            if hasattr(error, "run_result"):
+                _tagged(error.run_result, choice)
+            raise
+
+
+def _engine(choice: EngineChoice) -> type:
+    """The loop class of the chosen engine (the compiled one imports this module)."""
+    if choice.name == "python":
+        return _Loop
+    from modelfree.realtime.engine.supervisor import CompiledLoop
+
+    return CompiledLoop
+
+
+def _tagged(result: RunResult, choice: EngineChoice) -> RunResult:
+    result.engine, result.engine_reason = choice.name, choice.reason
+    return result
 
 
 def _backend_clock(backend: Any) -> Clock | None:
@@ -299,7 +335,7 @@ class _Loop:
     def _open(self) -> None:
         """Open the backend; if it fails, nothing ran: close it and raise (no log, no result)."""
         self._check_stop()
-        configure_process(self.settings.cpu, self.settings.priority)
+        self._configure()
         try:
             self.backend.open()
         except BaseException:
@@ -307,6 +343,10 @@ class _Loop:
                 self.backend.close()
             raise
         self.shutdown.opened = True
+
+    def _configure(self) -> None:
+        """Give the process the CPU and real-time priority asked for."""
+        configure_process(self.settings.cpu, self.settings.priority)
 
     def _check_stop(self) -> None:
         if self.stop.flag[0]:

@@ -117,6 +117,11 @@ class RunResult:
         ``missing_rows`` and ``missing_reason``, ``signal``, ``exit_code``, ``problem``.
     cause : BaseException or None
         What stopped the run early (with its traceback), if anything did.
+    engine : str
+        The engine that ran the cycles, "compiled" or "python"
+        (:mod:`modelfree.realtime.engine`).
+    engine_reason : str
+        Why that engine ran.
     """
 
     columns: dict[str, np.ndarray]
@@ -128,6 +133,8 @@ class RunResult:
     exit_code: int = 0
     shutdown: dict[str, Any] = field(default_factory=dict)
     cause: BaseException | None = None
+    engine: str = "python"
+    engine_reason: str = ""
 
     @property
     def ok(self) -> bool:

@@ -1,0 +1,300 @@
+"""The whole real-time cycle as one compiled loop, run with the GIL released.
+
+:func:`run` is the Python engine's cycle (:mod:`modelfree.realtime.runner`) written
+once more in numba, rule for rule: absolute deadlines ``t0 + k * period`` with time zero
+at the end of cycle 0; wake, read y(k), step the controller on y*(k+1..k+H), refuse a
+non-finite output, slew-limit then clamp it, write it, record the row; after a miss (or
+a measurement that did not arrive) skip the cycles whose deadlines passed, holding the
+input, one row each; ``max_misses`` misses in a row abort. It returns a code of
+:data:`~.state.STOPS` saying why it stopped, the details in ``s``; the supervisor turns
+it into the exception the Python engine would have raised and ends the run through
+:class:`~modelfree.realtime.shutdown.Shutdown`.
+
+What it shares with the supervisor, all preallocated:
+
+- the rows, in ten column rings of ``ring`` rows (row k at ``k % ring``), published by
+  ``sync[rows]``; the cycle never overwrites a row the supervisor has not logged
+  (``sync[freed]``): if it would, it stops (``log_behind``) before the cycle touches
+  the plant;
+- the reference y*(j) and the sim plant's noise sample for y(j), at ``j % inputs`` of
+  two input rings the supervisor fills ahead (``sync[supplied]``; ``inputs_behind`` if
+  the cycle catches up);
+- the stop flag (:attr:`~modelfree.realtime.StopRequest.flag`) and ``sync[abort]``,
+  read at the top of every cycle;
+- the telemetry ring (:mod:`modelfree.realtime.telemetry`), one row per executed cycle
+  when ``s[telemetry]`` is set.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import types
+
+from modelfree.kernels._cache import kernel, typed_kernel
+from modelfree.kernels.contract import PLANT, STEP
+from modelfree.kernels.wrappers import chain
+from modelfree.realtime.engine.compiled import clock, daq, ffi, sim, udp
+from modelfree.realtime.engine.compiled.state import DAQ, SIM, STOPS, SYNC, UDP, C
+
+__all__ = ["CYCLE", "limit", "run"]
+
+_f64, _i64, _u8 = types.float64[::1], types.int64[::1], types.uint8[::1]
+CYCLE = types.int64(
+    types.FunctionType(STEP),
+    _f64,
+    _f64,
+    types.FunctionType(PLANT),
+    _f64,
+    _f64,
+    _i64,
+    _i64,
+    _i64,
+    _i64,
+    _i64,
+    _f64,
+    _f64,
+    _f64,
+    _f64,
+    _u8,
+    _u8,
+    _i64,
+    _f64,
+    _f64,
+    _f64,
+    _f64,
+    _f64,
+    _f64,
+    _u8,
+    _i64,
+    _u8,
+    types.float64[:, ::1],
+    _i64,
+)
+"""Signature of :func:`run`."""
+
+
+@kernel
+def limit(s, u: float) -> float:
+    """The runner's output stage (:class:`~modelfree.realtime.limiter.OutputLimiter`) on a
+    finite ``u``: slew limit, then clamp, counting each change and keeping the first."""
+    wanted = u
+    step = s[C.slew]
+    if not math.isnan(step):
+        last = s[C.last_u]
+        u = min(max(u, last - step), last + step)
+        if u != wanted:
+            s[C.slewed] += 1.0
+            if s[C.slewed] == 1.0:
+                s[C.slew_wanted], s[C.slew_applied] = wanted, u
+    slewed = u
+    if u > s[C.hi]:
+        u = s[C.hi]
+    if u < s[C.lo]:
+        u = s[C.lo]
+    if u != slewed:
+        s[C.clamped] += 1.0
+        if s[C.clamped] == 1.0:
+            s[C.clamp_wanted], s[C.clamp_applied] = slewed, u
+    s[C.last_u] = u
+    return u
+
+
+@kernel
+def _stop(s, sync, code: int) -> int:
+    s[C.status] = code
+    ffi.store_release(sync, SYNC.rows, int(s[C.rows]))
+    return code
+
+
+@kernel
+def _publish(s, sync, rows: int) -> None:
+    s[C.rows] = rows
+    ffi.store_release(sync, SYNC.rows, rows)
+
+
+@kernel
+def _hold(s, fns, handles, out, plant, q, noise, n: int) -> int:
+    kind = s[C.backend]
+    if kind == SIM:
+        return sim.hold(s, plant, q, noise, n)
+    if kind == UDP:
+        return udp.hold(s, fns, handles, out, n)
+    daq.hold(s, n)
+    return STOPS.completed
+
+
+@kernel
+def _skip(s, fns, handles, sync, out, plant, q, noise, ref, cols, first: int, n: int) -> int:
+    """Hold the input over cycles ``first .. first + n - 1`` and record them as skipped."""
+    k_col, t_col, r_col, y_col, u_col, late_col, comp_col, miss_col, seq_col, skip_col = cols
+    ring, inputs, period = int(s[C.ring]), int(s[C.inputs]), s[C.period]
+    if first + n - ffi.load_acquire(sync, SYNC.freed) > ring:
+        return STOPS.log_behind
+    if first + n >= ffi.load_acquire(sync, SYNC.supplied):
+        return STOPS.inputs_behind
+    stop = _hold(s, fns, handles, out, plant, q, noise, n)
+    if stop != STOPS.completed:
+        return stop
+    s[C.skipped] += n
+    for j in range(first, first + n):
+        i = j % ring
+        k_col[i], t_col[i], r_col[i], u_col[i] = j, j * period, ref[j % inputs], s[C.last_u]
+        y_col[i] = late_col[i] = comp_col[i] = np.nan
+        miss_col[i], seq_col[i], skip_col[i] = 0, -1, 1
+    _publish(s, sync, first + n)
+    return STOPS.completed
+
+
+@kernel
+def _read(s, fns, handles, scratch, inbox):
+    kind = s[C.backend]
+    if kind == SIM:
+        return STOPS.completed, True, sim.read(s)
+    if kind == UDP:
+        return udp.read(s, fns, handles, scratch, inbox)
+    stop, y = daq.read(s, fns, handles, scratch)
+    return stop, True, y
+
+
+@kernel
+def _write(s, fns, handles, scratch, out, plant, q, noise, u: float) -> int:
+    kind = s[C.backend]
+    if kind == SIM:
+        sim.write(s, plant, q, noise, u)
+        return STOPS.completed
+    if kind == UDP:
+        return udp.write(s, fns, handles, out, u)
+    if kind == DAQ:
+        return daq.write(s, fns, handles, scratch, u)
+    return STOPS.completed
+
+
+@kernel
+def _telemetry(s, c, tel, head, k: int, t: float, r: float, y: float, u: float, late: float):
+    """One telemetry row, dropping the oldest when the ring is full (the scope's rule)."""
+    written = head[0]
+    row = tel[written % tel.shape[0]]
+    phi_at = int(s[C.phi_at])
+    row[0], row[1], row[2], row[3], row[4], row[5] = k, t, r, y, u, late
+    row[6] = c[phi_at] if phi_at >= 0 else np.nan
+    row[7], row[8] = s[C.skipped], s[C.missed]
+    ffi.store_release(head, 0, written + 1)
+
+
+@typed_kernel(CYCLE, nogil=True)
+def run(
+    step,
+    c,
+    w,
+    plant,
+    q,
+    s,
+    fns,
+    handles,
+    sync,
+    flag,
+    scratch,
+    ref,
+    noise,
+    win,
+    zwin,
+    out,
+    inbox,
+    k_col,
+    t_col,
+    r_col,
+    y_col,
+    u_col,
+    late_col,
+    comp_col,
+    miss_col,
+    seq_col,
+    skip_col,
+    tel,
+    tel_head,
+) -> int:
+    """Run the cycles ``s[rows] .. s[cycles] - 1`` (see the module docstring); a stop code."""
+    cols = (k_col, t_col, r_col, y_col, u_col, late_col, comp_col, miss_col, seq_col, skip_col)
+    period, cycles, horizon = s[C.period], int(s[C.cycles]), int(s[C.horizon])
+    ring, inputs = int(s[C.ring]), int(s[C.inputs])
+    t0 = clock.now(s, fns, scratch)
+    k = 0
+    while k < cycles:
+        signal = ffi.load_acquire(flag, 0)
+        if signal != 0:
+            s[C.signal] = signal
+            return _stop(s, sync, STOPS.requested)
+        if ffi.load_acquire(sync, SYNC.abort) != 0:
+            return _stop(s, sync, STOPS.aborted)
+        deadline = t0 + k * period
+        stop = clock.sleep_until(s, fns, handles, scratch, deadline)
+        if stop != STOPS.completed:
+            return _stop(s, sync, stop)
+        wake = clock.now(s, fns, scratch)
+        if k - ffi.load_acquire(sync, SYNC.freed) >= ring:
+            return _stop(s, sync, STOPS.log_behind)
+        if k + horizon >= ffi.load_acquire(sync, SYNC.supplied):
+            return _stop(s, sync, STOPS.inputs_behind)
+        stop, got, y = _read(s, fns, handles, scratch, inbox)
+        if stop != STOPS.completed:
+            return _stop(s, sync, stop)
+        if not got:  # no measurement within the reply budget: skip k, hold the input
+            s[C.unanswered] += 1.0
+            first, end = k, clock.now(s, fns, scratch)
+            late = end > deadline + period
+        else:
+            if not math.isfinite(y):
+                s[C.value] = y
+                return _stop(s, sync, STOPS.bad_measurement)
+            for i in range(horizon):
+                win[i] = ref[(k + 1 + i) % inputs]
+            u = chain(step, c, w, y, math.nan, win, 0, zwin)
+            if not math.isfinite(u):
+                s[C.value] = u
+                return _stop(s, sync, STOPS.bad_output)
+            u = limit(s, u)
+            stop = _write(s, fns, handles, scratch, out, plant, q, noise, u)
+            if stop != STOPS.completed:
+                return _stop(s, sync, stop)
+            end = clock.now(s, fns, scratch)
+            missed = end > deadline + period
+            if k == 0:  # time zero is the first output (the first calls are slow)
+                t0, missed = end, False
+            i, r = k % ring, ref[k % inputs]
+            k_col[i], t_col[i], r_col[i], y_col[i], u_col[i] = k, k * period, r, y, u
+            late_col[i], comp_col[i], miss_col[i] = wake - deadline, end - wake, missed
+            seq_col[i], skip_col[i] = int(s[C.seq]), 0
+            first = k + 1
+            _publish(s, sync, first)
+            s[C.consecutive] = s[C.consecutive] + 1.0 if missed else 0.0
+            if missed:
+                s[C.missed] += 1.0
+                s[C.longest] = max(s[C.longest], s[C.consecutive])
+                if s[C.consecutive] >= s[C.max_misses]:
+                    s[C.value], s[C.at] = end - wake, k
+                    return _stop(s, sync, STOPS.overrun)
+            if s[C.telemetry] != 0.0:
+                _telemetry(s, c, tel, tel_head, k, k * period, r, y, u, wake - deadline)
+            late = missed
+        k = int((end - t0) / period) + 1 if late else k + 1
+        if min(k, cycles) > first:
+            stop = _skip(
+                s,
+                fns,
+                handles,
+                sync,
+                out,
+                plant,
+                q,
+                noise,
+                ref,
+                cols,
+                first,
+                min(k, cycles) - first,
+            )
+            if stop != STOPS.completed:
+                return _stop(s, sync, stop)
+    s[C.t0] = t0
+    return _stop(s, sync, STOPS.completed)
