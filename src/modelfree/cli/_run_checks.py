@@ -88,6 +88,12 @@ def check_options(options: Resolved) -> None:
         raise ValueError(
             f"{where('timeout_periods')}={options['timeout_periods']!r} must be an integer >= 1"
         )
+    if options["engine"] == "compiled" and not options["compiled"]:
+        off = "--no-compiled" if where("compiled") == "--compiled" else where("compiled")
+        raise ValueError(
+            f"{where('engine')}=compiled needs the controller's compiled twin, which {off} "
+            "turns off"
+        )
     if options["max_misses"] < 1:
         raise ValueError(f"{where('max_misses')}={options['max_misses']!r} must be an integer >= 1")
     if options["um_per_volt"] == 0:

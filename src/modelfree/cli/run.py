@@ -107,6 +107,14 @@ OPTIONS = OptionTable(
         True,
         "step the controller with its compiled twin, or with --no-compiled the Python class",
     ),
+    Option(
+        "engine",
+        str,
+        "auto",
+        "compiled: the whole cycle in one numba loop, Python supervising; python: the cycle "
+        "in the interpreter; auto: compiled wherever the controller, plant and reference allow",
+        choices=("auto", "compiled", "python"),
+    ),
     Option("slew_rate", float, None, "largest |du/dt|, input units per second", shown="none"),
     Option("safe_output", float, 0.0, "output sent on every exit"),
     Option("max_misses", int, 100, "abort after this many consecutive missed deadlines"),
@@ -336,6 +344,7 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
             extra=extra,
             stop=stop,
             telemetry=scope.ring if scope is not None else None,
+            engine=options["engine"],
         )
     except (PlantBusyError, PlantLostError, DAQUnavailableError) as error:  # open: nothing ran
         print(f"modelfree run: cannot start: {error}", file=sys.stderr)
@@ -418,6 +427,7 @@ def report(result: Any, options: Resolved) -> None:
         f"{options['controller']} on {options['plant']}, reference {options['reference']}, "
         f"{options['rate']:g} Hz: {result.status}"
     )
+    print(f"engine: {result.engine} ({result.engine_reason})")
     executed = result.skipped == 0
     if executed.any():
         r, y = result.r[executed], result.y[executed]

@@ -65,7 +65,7 @@ def compiled_unsupported(controller: Any, backend: Any, clock: Any = None) -> st
             f"the controller {type(controller).__name__} is a Python object, not a compiled "
             "twin (modelfree.kernels.fast)"
         )
-    if clock is not None and not isinstance(clock, MonotonicClock | FakeClock):
+    if clock is not None and type(clock) not in (MonotonicClock, FakeClock):
         return f"the clock {type(clock).__name__} is neither a MonotonicClock nor a FakeClock"
     return unavailable() or _backend_unsupported(backend)
 

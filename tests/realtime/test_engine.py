@@ -1,0 +1,297 @@
+"""The compiled engine against the Python one: the same logs, the same ways out.
+
+On a :class:`~modelfree.realtime.FakeClock` both engines run the same cycles with the
+same plant replies, so their logs must be identical, the timing columns included (both
+zero on a virtual clock). UDP replies from a scripted server are in
+``test_engine_udp.py``, the NI-DAQmx path in ``test_engine_daq.py``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from modelfree import CFDL
+from modelfree.config import build_controller, build_plant, parse_reference
+from modelfree.kernels import fast, registry
+from modelfree.realtime import (
+    FakeClock,
+    MonotonicClock,
+    RunnerSettings,
+    SimBackend,
+    StopRequest,
+    read_log,
+    run_loop,
+)
+from modelfree.realtime.engine import choose_engine
+from modelfree.realtime.engine.cfuncs import libc_table
+from modelfree.realtime.engine.compiled import clock
+from modelfree.realtime.engine.compiled.cycle import limit
+from modelfree.realtime.engine.compiled.state import LAYOUT, C, Z
+from modelfree.realtime.engine.sim import NOISE_CHUNK, NoiseSupply
+from modelfree.realtime.limiter import OutputLimiter
+from modelfree.realtime.log import _hdf5
+
+from ._plants import Constant, Recorder, replay
+
+RATE = 10_000.0
+SINE = parse_reference("sine:80")
+
+
+def sim_run(engine: str, case: dict, tmp_path: Path) -> tuple:
+    """One run on a FakeClock, logged: the result, the log, the clock's time, the backend
+    and the warnings."""
+    settings = RunnerSettings(rate=RATE, **case.get("settings", {}))
+    backend = SimBackend(build_plant(case["plant"], **case.get("plant_params", {})), seed=7)
+    twin = fast(build_controller(case["controller"], **case.get("params", {})))
+    fake = FakeClock(start=3.0)
+    path = tmp_path / f"{engine}.h5"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = run_loop(
+            twin,
+            backend,
+            SINE,
+            cycles=2500,
+            settings=settings,
+            clock=fake,
+            log=path,
+            engine=engine,
+        )
+    return (
+        result,
+        read_log(path).reset_index(),
+        fake.time,
+        backend,
+        [str(w.message) for w in caught],
+    )
+
+
+CASES = {
+    "MFAPC, noisy stage": {"controller": "mfapc", "plant": "piezo"},
+    "CFDL, noisy cubic": {
+        "controller": "cfdl",
+        "plant": "hou-cubic",
+        "plant_params": {"noise_std": 0.01},
+    },
+    "PFDL, slewed": {
+        "controller": "pfdl",
+        "plant": "piezo",
+        "settings": {"slew_rate": 2e4, "output_limits": (0.0, 60.0)},
+        "params": {"output_limits": (0.0, 60.0)},
+    },
+    "PID": {"controller": "pid", "plant": "piezo", "params": {"Kp": 0.1, "Ki": 40.0, "Kd": 0.0}},
+}
+
+
+@pytest.mark.parametrize("case", CASES.values(), ids=CASES)
+def test_the_engines_log_the_same_run(case: dict, tmp_path: Path) -> None:
+    compiled, c_log, c_time, c_backend, c_warned = sim_run("compiled", case, tmp_path)
+    python, p_log, p_time, p_backend, p_warned = sim_run("python", case, tmp_path)
+    assert (compiled.engine, python.engine) == ("compiled", "python")
+    assert compiled.ok and python.ok and len(c_log) == 2500
+    for name in c_log.columns:
+        np.testing.assert_array_equal(c_log[name], p_log[name])
+    for name, column in compiled.columns.items():
+        np.testing.assert_array_equal(column, python.columns[name])
+    assert compiled.summary == python.summary and compiled.limiter == python.limiter
+    assert compiled.shutdown == python.shutdown and c_time == p_time
+    assert c_backend.emulator.index == p_backend.emulator.index == 2500
+    assert c_backend.emulator.u == p_backend.emulator.u == 0.0  # the safe output, held
+    assert c_warned == p_warned
+    assert len(c_warned) == (1 if "settings" in case else 0)  # the first slewed output
+    assert c_log.attrs["engine"] == "compiled" and p_log.attrs["engine"] == "python"
+
+
+def test_the_run_continues_the_twins_state_and_leaves_it_there(tmp_path: Path) -> None:
+    """As with the Python engine, the twin is stepped in place: a second run goes on."""
+    finals = {}
+    for engine in ("compiled", "python"):
+        twin = fast(build_controller("cfdl"))
+        for _ in range(2):
+            backend = SimBackend(build_plant("piezo"), seed=1)
+            run_loop(twin, backend, SINE, cycles=300, clock=FakeClock(), engine=engine)
+        finals[engine] = (twin.array, twin.phi, twin.k)
+    assert finals["compiled"][2] == 600
+    np.testing.assert_array_equal(finals["compiled"][0], finals["python"][0])
+
+
+def test_a_controller_fault_stops_both_engines_alike() -> None:
+    results = {}
+    for engine in ("compiled", "python"):
+        twin = fast(build_controller("mfapc", phi0=1e300))
+        backend = SimBackend(build_plant("piezo"), seed=0)
+        results[engine] = run_loop(
+            twin, backend, SINE, cycles=500, clock=FakeClock(), engine=engine
+        )
+    compiled, python = results["compiled"], results["python"]
+    assert compiled.status == python.status == "controller fault"
+    assert compiled.message == python.message and "is not a finite number" in compiled.message
+    assert compiled.shutdown == python.shutdown and compiled.exit_code == 1
+    for name, column in compiled.columns.items():
+        np.testing.assert_array_equal(column, python.columns[name])
+
+
+def test_a_stop_request_ends_a_compiled_run_within_a_cycle(tmp_path: Path) -> None:
+    stop = StopRequest()
+    threading.Timer(0.5, stop.request).start()
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    result = run_loop(
+        fast(build_controller("mfapc")),
+        backend,
+        SINE,
+        cycles=int(60 * RATE),
+        settings=RunnerSettings(rate=RATE, output_limits=(0.0, 120.0)),
+        log=tmp_path / "stopped.h5",
+        stop=stop,
+    )
+    frame = read_log(tmp_path / "stopped.h5")
+    assert result.engine == "compiled" and result.status == "interrupted"
+    assert result.message.startswith("stop requested (after ") and result.exit_code == 130
+    assert len(frame) == result.shutdown["plant_cycles"] == backend.emulator.index > 1000
+    np.testing.assert_array_equal(frame["k"], np.arange(len(frame)))
+    assert frame.attrs["status"] == "interrupted"
+
+
+def test_the_log_ring_wraps_many_times_and_the_log_is_whole(tmp_path: Path) -> None:
+    """Real time: 3 s at 10 kHz through a ring of 0.8 s; the log replays on the stage."""
+    settings = RunnerSettings(rate=RATE, output_limits=(0.0, 120.0), memory_rows=8000)
+    backend = SimBackend(build_plant("piezo"), seed=3)
+    result = run_loop(
+        fast(build_controller("mfapc")),
+        backend,
+        SINE,
+        cycles=int(3 * RATE),
+        settings=settings,
+        log=tmp_path / "long.csv",
+    )
+    frame = read_log(tmp_path / "long.csv").reset_index()
+    assert result.ok and result.engine == "compiled" and len(result.k) == 8000
+    np.testing.assert_array_equal(frame["k"], np.arange(30_000))
+    np.testing.assert_array_equal(result.k, frame["k"].to_numpy()[-8000:])
+    executed = frame["skipped"].to_numpy() == 0
+    expected = replay(build_plant("piezo"), frame["u"].to_numpy(), seed=3)
+    np.testing.assert_allclose(frame["y"].to_numpy()[executed], expected[executed], rtol=1e-12)
+    assert result.summary.cycles == executed.sum() and result.summary.skipped == (~executed).sum()
+
+
+def test_a_log_writer_that_falls_behind_stops_the_run_and_loses_no_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    slow_pieces = _hdf5.HDF5LogWriter._pieces
+
+    def slow(self, columns, start, stop):
+        time.sleep(0.5)
+        yield from slow_pieces(self, columns, start, stop)
+
+    monkeypatch.setattr(_hdf5.HDF5LogWriter, "_pieces", slow)
+    settings = RunnerSettings(rate=RATE, log_block=500, memory_rows=1000)
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    path = tmp_path / "slow.h5"
+    result = run_loop(
+        fast(build_controller("cfdl")),
+        backend,
+        SINE,
+        cycles=50_000,
+        settings=settings,
+        clock=FakeClock(),
+        log=path,
+    )
+    frame = read_log(path)
+    assert result.status == "aborted" and result.exit_code == 1
+    assert "the log writer fell 1000 rows behind the loop" in result.message
+    assert "stopped before overwriting a row not yet logged" in result.message
+    assert len(frame) == result.shutdown["plant_cycles"] == backend.emulator.index
+    assert result.shutdown["missing_rows"] == 0 and frame.attrs["status"] == "aborted"
+    np.testing.assert_array_equal(frame["k"], np.arange(len(frame)))
+
+
+@pytest.mark.parametrize(
+    ("engine", "make", "clock", "chosen", "why"),
+    [
+        ("auto", "twin", None, "compiled", "auto: the whole cycle"),
+        ("compiled", "twin", FakeClock(), "compiled", "asked for"),
+        ("python", "twin", None, "python", "engine 'python' asked for"),
+        ("auto", "class", None, "python", "the controller CFDL is a Python object"),
+        ("auto", "twin", "own", "python", "the clock Own is neither"),
+        ("auto", "recorder", None, "python", "the backend Recorder has no compiled cycle"),
+        ("auto", "unseeded", None, "python", "draws noise and SimBackend has no seed"),
+    ],
+)
+def test_the_engine_choice_says_why(engine, make, clock, chosen, why) -> None:
+    class Own(MonotonicClock):
+        pass
+
+    controller = CFDL(lam=0.3, rho=1.0, eta=0.8, mu=2.0, eps=1e-5, phi0=0.2)
+    backend = SimBackend(build_plant("piezo"), seed=None if make == "unseeded" else 0)
+    if make == "recorder":
+        backend = Recorder()
+    choice = choose_engine(
+        engine,
+        controller if make == "class" else fast(controller),
+        backend,
+        Own() if clock == "own" else clock,
+    )
+    assert choice.name == chosen and why in choice.reason
+
+
+def test_the_compiled_engine_refuses_what_it_cannot_run() -> None:
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    controller = build_controller("cfdl")
+    with pytest.raises(ValueError, match="engine='compiled' cannot run this loop: the controller"):
+        run_loop(controller, backend, SINE, cycles=10, engine="compiled")
+    with pytest.raises(ValueError, match="engine='turbo' must be one of auto, compiled, python"):
+        run_loop(fast(controller), backend, SINE, cycles=10, engine="turbo")
+    assert backend.seq == -1  # never opened
+
+
+def test_the_compiled_output_stage_is_the_runners() -> None:
+    rng = np.random.default_rng(5)
+    settings = RunnerSettings(rate=1000.0, output_limits=(-2.0, 3.0), slew_rate=800.0)
+    reference = OutputLimiter(settings)
+    s = LAYOUT.pack(dict.fromkeys(LAYOUT.index._fields[: C.now], 0.0))
+    s[C.lo], s[C.hi], s[C.slew], s[C.last_u] = -2.0, 3.0, 0.8, 0.0
+    with pytest.warns(RuntimeWarning):
+        for u in rng.normal(0.0, 3.0, 400):
+            assert limit(s, u) == reference(u)
+    assert (s[C.clamped], s[C.slewed]) == (reference.counts["clamped"], reference.counts["slewed"])
+    assert s[C.clamped] > 10 and s[C.slewed] > 10
+
+
+@pytest.mark.parametrize("name", ["piezo", "hou-cubic"])
+def test_the_noise_in_chunks_is_the_plants_noise(name: str) -> None:
+    plant = build_plant(name, **({"noise_std": 0.1} if name == "hou-cubic" else {}))
+    kernel = registry.plant_kernel(plant)
+    supply = NoiseSupply(kernel, plant, 11)
+    assert supply.check() == ""
+    n = 3 * NOISE_CHUNK + 17
+    ring, got, j = np.zeros(5003), np.zeros(n), 0
+    for step in (1, 4999, 3, NOISE_CHUNK, 2 * NOISE_CHUNK):  # odd pieces, wrapping the ring
+        stop = min(n, j + min(step, len(ring)))
+        supply.fill(ring, j, stop)
+        got[j:stop] = ring[np.arange(j, stop) % len(ring)]
+        j = stop
+    while j < n:
+        stop = min(n, j + 4000)
+        supply.fill(ring, j, stop)
+        got[j:stop] = ring[np.arange(j, stop) % len(ring)]
+        j = stop
+    np.testing.assert_array_equal(got, kernel.noise(plant, 11, n))
+
+
+def test_the_cycles_clock_is_perf_counters() -> None:
+    functions, scratch = libc_table(), np.zeros(len(Z), dtype=np.int64)
+    before = time.perf_counter()
+    now = clock.monotonic(functions, scratch)
+    after = time.perf_counter()
+    assert before <= now <= after  # CLOCK_MONOTONIC, read through ctypes' address
+
+
+def test_a_constant_controller_has_no_compiled_cycle() -> None:
+    choice = choose_engine("auto", Constant(), SimBackend(build_plant("piezo"), seed=0))
+    assert choice.name == "python" and "Constant is a Python object" in choice.reason
