@@ -20,11 +20,19 @@ A :class:`FakeDevice` scripts one device as the real driver behaves:
 
 The :class:`Driver` records every task, every value each output received and every
 watchdog reset.
+
+The C driver: :func:`install` with ``library`` (the fake C library of ``fake_nidaqmx.c``,
+loaded with :mod:`ctypes`) also gives the package the ``_lib.lib_importer.cdll`` the real
+one loads its driver into, and its tasks the raw ``_handle`` the real ones pass to every C
+call; each task registers there when it starts (its sample clock from then on, its
+readings), so the compiled cycle's per-cycle C calls and this package's Python calls
+act on one fake device: the watchdog reset through either is a reset.
 """
 
 from __future__ import annotations
 
 import collections
+import ctypes
 import enum
 import math
 import sys
@@ -163,6 +171,7 @@ class FakeDevice:
     write_seconds: tuple[float, ...] = (0.0,)
     volts: float = 0.05
     volts_per_tick: float = 0.0
+    volts_per_read: float = 0.0
     simulated: bool = False
     armed: WatchdogTask | None = field(default=None, repr=False)
 
@@ -202,9 +211,13 @@ def ao_watchdog(name: str = "Dev1", **script: Any) -> FakeDevice:
 class Driver:
     """The fake driver's state: devices, whether it is installed, and what happened."""
 
-    def __init__(self, devices: list[FakeDevice], installed: bool = True) -> None:
+    def __init__(
+        self, devices: list[FakeDevice], installed: bool = True, library: Any = None
+    ) -> None:
         self.devices = {device.name: device for device in devices}
         self.installed = installed
+        self.library = library
+        self.handles = 0x1000
         self.tasks: list[Task] = []
         self.watchdogs: list[WatchdogTask] = []
         self.outputs: dict[str, list[float]] = collections.defaultdict(list)
@@ -212,6 +225,11 @@ class Driver:
     def check_installed(self) -> None:
         if not self.installed:
             raise DaqNotFoundError(NOT_FOUND_MESSAGE)
+
+    def new_handle(self) -> ctypes.c_void_p:
+        """A fresh raw task handle, as DAQmxCreateTask gives one."""
+        self.handles += 1
+        return ctypes.c_void_p(self.handles)
 
     def device(self, physical_channel: str) -> FakeDevice:
         name, _, channel = physical_channel.partition("/")
@@ -298,6 +316,7 @@ class Task:
     def __init__(self, new_task_name: str = "", *, grpc_options: Any = None) -> None:
         DRIVER.check_installed()
         self.name = new_task_name or f"_unnamedTask<{len(DRIVER.tasks)}>"
+        self._handle = DRIVER.new_handle()
         self.calls: list[tuple] = []
         self.kind: str | None = None
         self.channel = ""
@@ -353,6 +372,16 @@ class Task:
         self.running = True
         self.start_wall = time.perf_counter()
         self.last_tick = -1
+        if DRIVER.library is not None and self.device is not None:
+            period = 1.0 / self._timing.rate if self.single_point else 0.0
+            device = self.device
+            DRIVER.library.fake_task(
+                self._handle.value,
+                period,
+                device.volts,
+                device.volts_per_tick,
+                device.volts_per_read,
+            )
 
     def stop(self) -> None:
         self.calls.append(("stop",))
@@ -409,6 +438,7 @@ class WatchdogTask:
         if device_name not in DRIVER.devices:
             raise DaqError("Device identifier is invalid.", -200220)
         self.device = DRIVER.devices[device_name]
+        self._handle = DRIVER.new_handle()
         self.timeout = timeout
         self.states: list[AOExpirationState] = []
         self.resets: list[float] = []
@@ -434,20 +464,29 @@ class WatchdogTask:
         self._refuse("start")
         self.running, self._last = True, time.perf_counter()
         self.device.armed = self
+        if DRIVER.library is not None:
+            DRIVER.library.fake_watchdog(self._handle.value, self.timeout)
 
     def reset_timer(self) -> None:
         if self.expired:
             raise DaqError("Watchdog timer expired; it cannot be reset.", -200650)
         self._last = time.perf_counter()
         self.resets.append(self._last)
+        if DRIVER.library is not None:
+            DRIVER.library.fake_watchdog_reset(self._handle.value)
 
     @property
     def expired(self) -> bool:
-        if self.running and time.perf_counter() - self._last > self.timeout and not self._expired:
+        if self.running and not self._expired and self._timed_out():
             self._expired = True
             for state in self.states:
                 DRIVER.outputs[state.physical_channel].append(state.expiration_state)
         return self._expired
+
+    def _timed_out(self) -> bool:
+        if DRIVER.library is not None:  # reset through either path: the C library knows
+            return bool(DRIVER.library.fake_watchdog_expired(self._handle.value))
+        return time.perf_counter() - self._last > self.timeout
 
     def stop(self) -> None:
         self.running = False
@@ -517,6 +556,50 @@ class Device:
         return _PhysicalChannels([f"{self._name}/{c}" for c in self._device.ai])
 
 
+class Call(ctypes.Structure):
+    """One call the fake C driver recorded."""
+
+    _fields_ = (
+        ("function", ctypes.c_int32),
+        ("code", ctypes.c_int32),
+        ("task", ctypes.c_int64),
+        ("value", ctypes.c_double),
+        ("time", ctypes.c_double),
+    )
+
+
+C_FUNCTIONS = ("read", "write", "wait", "watchdog")
+"""The C driver's per-cycle functions, by the number its records and scripts use."""
+
+
+def load_library(path: str) -> ctypes.CDLL:
+    """Load the fake C driver built from ``fake_nidaqmx.c`` and declare its script API."""
+    library = ctypes.CDLL(path)
+    i64, f64, i32, long = ctypes.c_int64, ctypes.c_double, ctypes.c_int32, ctypes.c_long
+    declared = {
+        "fake_task": (None, [i64, f64, f64, f64, f64]),
+        "fake_watchdog": (None, [i64, f64]),
+        "fake_watchdog_reset": (None, [i64]),
+        "fake_watchdog_expired": (ctypes.c_int, [i64]),
+        "fake_refuse": (None, [ctypes.c_int, long, i32]),
+        "fake_slow": (None, [ctypes.c_int, long, long, f64]),
+        "fake_calls": (long, [ctypes.POINTER(Call), long]),
+        "fake_reset": (None, []),
+    }
+    for name, (restype, argtypes) in declared.items():
+        function = getattr(library, name)
+        function.restype, function.argtypes = restype, argtypes
+    library.fake_reset()
+    return library
+
+
+def recorded_calls(library: ctypes.CDLL) -> list[tuple[str, int, int, float, float]]:
+    """Every call the C driver recorded: (function, status code, task, value, time)."""
+    buffer = (Call * 2_000_000)()
+    n = library.fake_calls(buffer, len(buffer))
+    return [(C_FUNCTIONS[c.function], c.code, c.task, c.value, c.time) for c in buffer[:n]]
+
+
 def _module(name: str, **attributes: Any) -> types.ModuleType:
     module = types.ModuleType(name)
     for key, value in attributes.items():
@@ -525,11 +608,17 @@ def _module(name: str, **attributes: Any) -> types.ModuleType:
 
 
 def install(
-    monkeypatch: pytest.MonkeyPatch, *devices: FakeDevice, installed: bool = True
+    monkeypatch: pytest.MonkeyPatch,
+    *devices: FakeDevice,
+    installed: bool = True,
+    library: Any = None,
 ) -> Driver:
-    """Put this fake in ``sys.modules`` as ``nidaqmx`` with these devices; return its driver."""
+    """Put this fake in ``sys.modules`` as ``nidaqmx`` with these devices; return its driver.
+
+    With ``library`` (the fake C driver), ``nidaqmx._lib.lib_importer.cdll`` is that library.
+    """
     global DRIVER
-    DRIVER = Driver(list(devices), installed)
+    DRIVER = Driver(list(devices), installed, library)
     constants = _module(
         "nidaqmx.constants",
         AcquisitionType=AcquisitionType,
@@ -554,6 +643,10 @@ def install(
     package = _module(
         "nidaqmx", Task=Task, constants=constants, errors=errors, system=system, types=fake_types
     )
-    for module in (package, constants, errors, system, fake_types):
+    modules = [package, constants, errors, system, fake_types]
+    if library is not None:
+        importer = types.SimpleNamespace(cdll=library, windll=library)
+        modules.append(_module("nidaqmx._lib", lib_importer=importer))
+    for module in modules:
         monkeypatch.setitem(sys.modules, module.__name__, module)
     return DRIVER

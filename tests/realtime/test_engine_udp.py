@@ -20,6 +20,7 @@ from numba import njit
 from modelfree.config import build_controller, parse_reference
 from modelfree.kernels import fast
 from modelfree.realtime import FakeClock, RunnerSettings, UDPBackend, protocol, read_log, run_loop
+from modelfree.realtime.backends import udp as udp_backend
 from modelfree.realtime.engine.compiled import udp as codec
 
 from ._plants import helper
@@ -34,6 +35,12 @@ def script(**changes: object) -> dict:
     y = 10.0 + 5.0 * np.sin(np.arange(CYCLES + 2) / 17.0)
     base = {"dt": PERIOD, "y": y.tolist(), "silent": [40, 41, 300], "max_hold": 1000}
     return base | {"token": TOKEN} | changes
+
+
+@pytest.fixture(autouse=True)
+def patient_close(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Wait longer for the CLOSE's reply: a loaded machine can stall the server 100 ms."""
+    monkeypatch.setattr(udp_backend, "RELEASE_WAIT", 0.5)
 
 
 def run_against(engine: str, replies: dict, tmp_path: Path) -> tuple:

@@ -64,7 +64,7 @@ def driver_functions(nidaqmx: Any) -> dict[int, int] | str:
     try:
         library = driver_library(nidaqmx)
         return {slot: address(getattr(library, name)) for slot, name in DRIVER_FUNCTIONS.items()}
-    except (ImportError, AttributeError, nidaqmx.errors.Error) as error:
+    except Exception as error:  # no driver, no such function, another package layout
         return f"the NI-DAQmx C library is not usable here ({daq_message(error)})"
 
 
