@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from modelfree import CFDL
+from modelfree import CFDL, PiezoStage
 from modelfree.config import build_controller, build_plant, parse_reference
 from modelfree.kernels import fast, registry
 from modelfree.realtime import (
@@ -220,24 +220,31 @@ def test_a_log_writer_that_falls_behind_stops_the_run_and_loses_no_row(
         ("auto", "class", None, "python", "the controller CFDL is a Python object"),
         ("auto", "twin", "own", "python", "the clock Own is neither"),
         ("auto", "recorder", None, "python", "the backend Recorder has no compiled cycle"),
-        ("auto", "unseeded", None, "python", "draws noise and SimBackend has no seed"),
+        ("auto", "own plant", None, "python", "plant Wobbly overrides PiezoStage's step"),
+        ("auto", "unseeded", None, "compiled", "auto: the whole cycle"),
     ],
 )
 def test_the_engine_choice_says_why(engine, make, clock, chosen, why) -> None:
     class Own(MonotonicClock):
         pass
 
+    class Wobbly(PiezoStage):
+        def step(self, u: float) -> float:
+            return super().step(u) + 0.1
+
     controller = CFDL(lam=0.3, rho=1.0, eta=0.8, mu=2.0, eps=1e-5, phi0=0.2)
     backend = SimBackend(build_plant("piezo"), seed=None if make == "unseeded" else 0)
     if make == "recorder":
         backend = Recorder()
+    if make == "own plant":
+        backend = SimBackend(Wobbly(), seed=0)
     choice = choose_engine(
         engine,
         controller if make == "class" else fast(controller),
         backend,
         Own() if clock == "own" else clock,
     )
-    assert choice.name == chosen and why in choice.reason
+    assert choice == chosen and why in choice.reason
 
 
 def test_the_compiled_engine_refuses_what_it_cannot_run() -> None:
@@ -265,10 +272,12 @@ def test_the_compiled_output_stage_is_the_runners() -> None:
 
 @pytest.mark.parametrize("name", ["piezo", "hou-cubic"])
 def test_the_noise_in_chunks_is_the_plants_noise(name: str) -> None:
-    plant = build_plant(name, **({"noise_std": 0.1} if name == "hou-cubic" else {}))
+    plant, twin = (
+        build_plant(name, **({"noise_std": 0.1} if name == "hou-cubic" else {})) for _ in range(2)
+    )
+    plant.reset(seed=11)
     kernel = registry.plant_kernel(plant)
-    supply = NoiseSupply(kernel, plant, 11)
-    assert supply.check() == ""
+    supply = NoiseSupply(kernel, plant)
     n = 3 * NOISE_CHUNK + 17
     ring, got, j = np.zeros(5003), np.zeros(n), 0
     for step in (1, 4999, 3, NOISE_CHUNK, 2 * NOISE_CHUNK):  # odd pieces, wrapping the ring
@@ -281,7 +290,10 @@ def test_the_noise_in_chunks_is_the_plants_noise(name: str) -> None:
         supply.fill(ring, j, stop)
         got[j:stop] = ring[np.arange(j, stop) % len(ring)]
         j = stop
-    np.testing.assert_array_equal(got, kernel.noise(plant, 11, n))
+    twin.reset(seed=11)
+    assert got[0] == 0.0  # y(0): measured by the reset
+    np.testing.assert_array_equal(got[1:], kernel.noise(twin, n - 1))
+    assert np.std(got[1:]) > 0.9
 
 
 def test_the_cycles_clock_is_perf_counters() -> None:
@@ -294,4 +306,4 @@ def test_the_cycles_clock_is_perf_counters() -> None:
 
 def test_a_constant_controller_has_no_compiled_cycle() -> None:
     choice = choose_engine("auto", Constant(), SimBackend(build_plant("piezo"), seed=0))
-    assert choice.name == "python" and "Constant is a Python object" in choice.reason
+    assert choice == "python" and "Constant is a Python object" in choice.reason

@@ -174,4 +174,4 @@ def test_the_driver_is_found_where_the_nidaqmx_package_keeps_it(monkeypatch) -> 
     monkeypatch.delitem(sys.modules, "nidaqmx._lib")
     fake.install(monkeypatch, fake.usb_6218())  # a package without its C library
     choice = choose_engine("auto", fast(build_controller("cfdl")), DAQBackend("Dev1"))
-    assert choice.name == "python" and "the NI-DAQmx C library is not usable" in choice.reason
+    assert choice == "python" and "the NI-DAQmx C library is not usable" in choice.reason

@@ -427,7 +427,7 @@ def report(result: Any, options: Resolved) -> None:
         f"{options['controller']} on {options['plant']}, reference {options['reference']}, "
         f"{options['rate']:g} Hz: {result.status}"
     )
-    print(f"engine: {result.engine} ({result.engine_reason})")
+    print(f"engine: {result.engine} ({result.engine.reason})")
     executed = result.skipped == 0
     if executed.any():
         r, y = result.r[executed], result.y[executed]

@@ -68,7 +68,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from modelfree.realtime.backends import Backend
-from modelfree.realtime.engine import EngineChoice, choose_engine
+from modelfree.realtime.engine import choose_engine
 from modelfree.realtime.limiter import OutputLimiter, check_controller_limits
 from modelfree.realtime.log import COLUMNS, log_format, open_log
 from modelfree.realtime.reference import ReferenceWindow
@@ -89,6 +89,7 @@ from modelfree.realtime.timing import (
     TimingSummary,
     configure_process,
 )
+from modelfree.response import Engine
 
 if TYPE_CHECKING:
     from modelfree.realtime.telemetry import TelemetryRing
@@ -175,7 +176,8 @@ def run_loop(
     Two engines run the same cycle by the same rules (this module's docstring): the
     compiled one (:mod:`modelfree.realtime.engine`: one numba loop in a worker thread,
     Python supervising) and the Python one (this module's loop). They give the same
-    log on the same plant replies; :attr:`RunResult.engine` says which ran and why.
+    log on the same plant replies; :attr:`RunResult.engine` says which ran and why
+    (its ``reason``).
 
     Parameters
     ----------
@@ -250,7 +252,7 @@ def run_loop(
     _check_memory(ring, cycles)
     ref = ReferenceWindow(reference, cycles, horizon, settings.period, settings.log_block)
     metadata = {**_metadata(controller, backend, reference, settings), "extra": extra or {}}
-    metadata |= {"engine": choice.name, "engine_reason": choice.reason}
+    metadata |= {"engine": str(choice), "engine_reason": choice.reason}
     stop = stop or StopRequest()
     loop = _engine(choice)(
         controller, backend, ref, horizon, settings, _allocate(ring), cycles, stop
@@ -265,17 +267,17 @@ def run_loop(
             raise
 
 
-def _engine(choice: EngineChoice) -> type:
+def _engine(choice: Engine) -> type:
     """The loop class of the chosen engine (the compiled one imports this module)."""
-    if choice.name == "python":
+    if choice == "python":
         return _Loop
     from modelfree.realtime.engine.supervisor import CompiledLoop
 
     return CompiledLoop
 
 
-def _tagged(result: RunResult, choice: EngineChoice) -> RunResult:
-    result.engine, result.engine_reason = choice.name, choice.reason
+def _tagged(result: RunResult, choice: Engine) -> RunResult:
+    result.engine = choice
     return result
 
 

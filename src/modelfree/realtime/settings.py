@@ -11,6 +11,7 @@ import numpy as np
 
 from modelfree._validation import Limits, require_limits
 from modelfree.realtime.timing import TimingSummary
+from modelfree.response import PYTHON, Engine
 
 __all__ = ["MAX_CYCLES", "RunResult", "RunnerSettings"]
 
@@ -117,11 +118,9 @@ class RunResult:
         ``missing_rows`` and ``missing_reason``, ``signal``, ``exit_code``, ``problem``.
     cause : BaseException or None
         What stopped the run early (with its traceback), if anything did.
-    engine : str
-        The engine that ran the cycles, "compiled" or "python"
-        (:mod:`modelfree.realtime.engine`).
-    engine_reason : str
-        Why that engine ran.
+    engine : Engine
+        The engine that ran the cycles, "compiled" or "python", and why (its ``reason``;
+        :mod:`modelfree.realtime.engine`).
     """
 
     columns: dict[str, np.ndarray]
@@ -133,8 +132,7 @@ class RunResult:
     exit_code: int = 0
     shutdown: dict[str, Any] = field(default_factory=dict)
     cause: BaseException | None = None
-    engine: str = "python"
-    engine_reason: str = ""
+    engine: Engine = PYTHON
 
     @property
     def ok(self) -> bool:

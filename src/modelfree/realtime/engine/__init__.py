@@ -14,14 +14,10 @@ the one shutdown path (:class:`~modelfree.realtime.shutdown.Shutdown`).
 Backends: the in-process emulated plant (its compiled kernel, holds included), the plant
 server over UDP (the same protocol, the same bytes) and NI-DAQmx (on-demand and
 hardware-timed single point). Which engine runs, and why, is
-:func:`choose_engine`'s answer (:mod:`.select`), recorded in the result and the log.
+:func:`choose_engine`'s answer (:mod:`.select`), a :class:`~modelfree.Engine` as
+:func:`modelfree.simulate` gives, recorded in the result and the log.
 """
 
-from modelfree.realtime.engine.select import (
-    ENGINES,
-    EngineChoice,
-    choose_engine,
-    compiled_unsupported,
-)
+from modelfree.realtime.engine.select import ENGINES, choose_engine, compiled_unsupported
 
-__all__ = ["ENGINES", "EngineChoice", "choose_engine", "compiled_unsupported"]
+__all__ = ["ENGINES", "choose_engine", "compiled_unsupported"]

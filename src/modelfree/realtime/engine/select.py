@@ -7,9 +7,8 @@ naming what is missing); ``"python"`` runs the Python loop. The compiled cycle n
 
 - a controller that is a compiled twin (:func:`modelfree.kernels.fast`; ``modelfree run``
   builds one unless ``--no-compiled``): the cycle steps its kernel array in place;
-- an in-process plant with a compiled kernel (a noisy one with a seed to replay its
-  noise from), a plant server (UDP), or an NI-DAQmx device whose driver library exports
-  the per-cycle functions;
+- an in-process plant with a compiled kernel, a plant server (UDP), or an NI-DAQmx
+  device whose driver library exports the per-cycle functions;
 - the default clock, a :class:`~modelfree.realtime.MonotonicClock` or a
   :class:`~modelfree.realtime.FakeClock` (its virtual time, for deterministic tests);
 - Linux's C library (the clock and sockets are called from compiled code).
@@ -19,38 +18,29 @@ Every reference runs compiled: the supervisor samples it in Python ahead of the 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
+from modelfree.kernels import registry
 from modelfree.kernels.fast import FastController
 from modelfree.realtime.backends.daq import DAQBackend
 from modelfree.realtime.backends.sim import SimBackend
 from modelfree.realtime.backends.udp import UDPBackend
 from modelfree.realtime.engine.cfuncs import unavailable
 from modelfree.realtime.engine.daq import daq_unsupported
-from modelfree.realtime.engine.sim import sim_unsupported
 from modelfree.realtime.timing import FakeClock, MonotonicClock
+from modelfree.response import Engine
 
-__all__ = ["ENGINES", "EngineChoice", "choose_engine", "compiled_unsupported"]
+__all__ = ["ENGINES", "choose_engine", "compiled_unsupported"]
 
 ENGINES = ("auto", "compiled", "python")
 """The values of ``engine``."""
 
 
-@dataclass(frozen=True)
-class EngineChoice:
-    """The engine that runs (``"compiled"`` or ``"python"``) and why."""
-
-    name: str
-    reason: str
-
-    def __str__(self) -> str:
-        return f"{self.name} ({self.reason})"
-
-
-def _backend_unsupported(backend: Any) -> str:
+def _backend_unsupported(controller: Any, backend: Any) -> str:
     if isinstance(backend, SimBackend):
-        return sim_unsupported(backend)
+        if registry.plant_kernel(backend.plant) is None:
+            return registry.engine(controller, backend.plant).reason
+        return ""
     if isinstance(backend, UDPBackend):
         return ""
     if isinstance(backend, DAQBackend):
@@ -67,11 +57,12 @@ def compiled_unsupported(controller: Any, backend: Any, clock: Any = None) -> st
         )
     if clock is not None and type(clock) not in (MonotonicClock, FakeClock):
         return f"the clock {type(clock).__name__} is neither a MonotonicClock nor a FakeClock"
-    return unavailable() or _backend_unsupported(backend)
+    return unavailable() or _backend_unsupported(controller, backend)
 
 
-def choose_engine(engine: str, controller: Any, backend: Any, clock: Any = None) -> EngineChoice:
-    """The engine for ``engine`` (one of :data:`ENGINES`) with this controller and backend.
+def choose_engine(engine: str, controller: Any, backend: Any, clock: Any = None) -> Engine:
+    """The engine for ``engine`` (one of :data:`ENGINES`) with this controller and backend:
+    ``"compiled"`` or ``"python"``, with why in its ``reason``.
 
     Raises
     ------
@@ -82,11 +73,11 @@ def choose_engine(engine: str, controller: Any, backend: Any, clock: Any = None)
     if engine not in ENGINES:
         raise ValueError(f"run_loop: engine={engine!r} must be one of {', '.join(ENGINES)}")
     if engine == "python":
-        return EngineChoice("python", "engine 'python' asked for")
+        return Engine("python", "engine 'python' asked for")
     problem = compiled_unsupported(controller, backend, clock)
     if engine == "compiled" and problem:
         raise ValueError(f"run_loop: engine='compiled' cannot run this loop: {problem}")
     if problem:
-        return EngineChoice("python", problem)
+        return Engine("python", problem)
     asked = "asked for" if engine == "compiled" else "auto"
-    return EngineChoice("compiled", f"{asked}: the whole cycle runs in one numba loop")
+    return Engine("compiled", f"{asked}: the whole cycle runs in one numba loop")

@@ -8,7 +8,8 @@ After the run :meth:`SimPlant.sync` gives the backend's emulator the cycle's ind
 measurement and held input, so ``release`` (the shutdown) reports the plant's count.
 
 Noise: the measurement noise the Python plant would draw is streamed to the cycle in
-chunks (:class:`NoiseSupply`), so a run of any length holds a bounded ring of it.
+chunks from the plant's own generator (:class:`NoiseSupply`), so a run of any length
+holds a bounded ring of it.
 """
 
 from __future__ import annotations
@@ -23,67 +24,40 @@ from modelfree.realtime.emulator import NoInputToHoldError
 from modelfree.realtime.engine.compiled.state import SIM, STOPS, C
 from modelfree.realtime.engine.plant import CyclePlant
 
-__all__ = ["NOISE_CHUNK", "NoiseSupply", "SimPlant", "sim_unsupported"]
+__all__ = ["NOISE_CHUNK", "NoiseSupply", "SimPlant"]
 
 NOISE_CHUNK = 2**16
-"""Noise samples drawn at a time (a multiple of the piezo stage's block of 4096)."""
-
-
-def sim_unsupported(backend: SimBackend) -> str:
-    """Why this in-process backend cannot run compiled, or "" if it can."""
-    kernel = registry.plant_kernel(backend.plant)
-    name = type(backend.plant).__name__
-    if kernel is None:
-        return f"the plant {name} has no compiled kernel"
-    if backend.seed is None and kernel.noisy(backend.plant):
-        return f"the plant {name} draws noise and SimBackend has no seed to replay it from"
-    problem = NoiseSupply(kernel, backend.plant, backend.seed).check()
-    return f"the plant {name}: {problem}" if problem else ""
+"""Noise samples drawn at a time."""
 
 
 class NoiseSupply:
-    """The standard normal samples of y(0), y(1), ... of a plant reset with ``seed``.
+    """The standard normal samples of y(1), y(2), ... of a plant just reset, in order.
 
-    Drawn :data:`NOISE_CHUNK` at a time from one generator, through the plant kernel's
-    ``noise(plant, seed, n)``, given the generator in place of the seed (which
-    ``numpy.random.default_rng`` returns unchanged), so chunk after chunk continues the
-    plant's own sequence; :meth:`check` confirms that the kernel draws that way.
+    Drawn :data:`NOISE_CHUNK` at a time by the plant kernel's ``noise(plant, n)``, from
+    the plant's own generator, which advances as the Python plant's steps would advance
+    it; so chunk after chunk is the noise the Python plant would have measured with.
     """
 
-    def __init__(self, kernel: registry.PlantKernel, plant: Any, seed: int | None) -> None:
-        self.kernel, self.plant, self.seed = kernel, plant, seed
-        self.noisy = kernel.noisy(plant)
-        self.generator = np.random.default_rng(seed)
-        self.drawn = 0
+    def __init__(self, kernel: registry.PlantKernel, plant: Any) -> None:
+        self.kernel, self.plant = kernel, plant
+        self.next = 1  # the measurement the next chunk starts at
         self.chunk = np.zeros(0)
 
-    def check(self) -> str:
-        """Why the chunks would not be the plant's sequence, or "" if they are."""
-        if not self.noisy:
-            return ""
-        whole = self.kernel.noise(self.plant, self.seed, 2 * NOISE_CHUNK)
-        generator = np.random.default_rng(self.seed)
-        try:
-            chunks = [self.kernel.noise(self.plant, generator, NOISE_CHUNK) for _ in range(2)]
-        except (TypeError, ValueError) as error:
-            return f"its noise cannot be drawn in chunks ({type(error).__name__}: {error})"
-        if not np.array_equal(np.concatenate(chunks), whole):
-            return "its noise drawn in chunks is not its noise drawn at once"
-        return ""
-
     def fill(self, ring: np.ndarray, start: int, stop: int) -> None:
-        """Put the samples of y(start) .. y(stop - 1) at their slots ``j % len(ring)``."""
-        if not self.noisy:
-            return
-        j = start
+        """Put the samples of y(start) .. y(stop - 1) at their slots ``j % len(ring)``.
+
+        y(0) was measured by the plant's reset: its slot holds 0.
+        """
+        j = max(start, 1)
         while j < stop:
-            offset = j - (self.drawn - len(self.chunk))
+            offset = j - (self.next - len(self.chunk))
             if offset >= len(self.chunk):
-                self.chunk = self.kernel.noise(self.plant, self.generator, NOISE_CHUNK)
-                self.drawn += NOISE_CHUNK
+                self.chunk = self.kernel.noise(self.plant, NOISE_CHUNK)
+                self.next += NOISE_CHUNK
                 continue
-            take = min(stop - j, len(self.chunk) - offset, len(ring) - j % len(ring))
-            ring[j % len(ring) : j % len(ring) + take] = self.chunk[offset : offset + take]
+            slot = j % len(ring)
+            take = min(stop - j, len(self.chunk) - offset, len(ring) - slot)
+            ring[slot : slot + take] = self.chunk[offset : offset + take]
             j += take
 
 
@@ -97,7 +71,7 @@ class SimPlant(CyclePlant):
         self.kernel = registry.plant_kernel(backend.plant)
         self.step = self.kernel.step
         self.q = self.kernel.pack(backend.plant)
-        self.noise = NoiseSupply(self.kernel, backend.plant, backend.seed)
+        self.noise = NoiseSupply(self.kernel, backend.plant)
 
     def settings(self) -> dict[str, float]:
         """The cycle's plant fields: cycle 0 with y(0), no input yet."""
