@@ -17,9 +17,10 @@ its log's timing summary. Then it checks the targets:
   cycles at most a third of the Python engine's.
 
 The server's watchdog and the runner's lost-plant timeout are set to 2 s, so that a
-stall of a loaded machine ends no run. Not a test: the figures depend on the machine and its load (printed at the start and at
-the end); rerun it on a quiet machine, with a CPU for the loop (``--cpu``) and one for
-the server (``--server-cpu``, ``--busy-poll``) if the machine has them. On a virtual
+stall of a loaded machine ends no run. Not a test: the figures depend on the machine and
+its load (printed at the start and at the end); rerun it on a quiet machine, with a CPU
+for the loop (``--cpu``) and one for the server (``--server-cpu``, ``--busy-poll``) if
+the machine has them. On a virtual
 machine a sleeping server costs the loop's ``sendto`` its wake-up (about 10 us on the one
 this was written on): ``--busy-poll`` shows the cost without it.
 
