@@ -102,12 +102,13 @@ def test_hardware_timed_cycles_are_paced_by_the_sample_clock(driver, c_driver) -
     assert names[:6] == ["wait", "read", "write"] * 2
     executed = result.skipped == 0
     assert len(calls_of(c_driver, "read")) == executed.sum()
-    # y is the number of the clock read (1 mV a clock, 1000 um/V): each cycle that follows
-    # one on time reads the next clock (the rest follow a late cycle on a loaded machine)
+    # y is the number of the clock read (1 mV a clock, 1000 um/V). A cycle that woke on
+    # its clock (lateness under half a period) read the clock after its predecessor's; on
+    # a loaded machine the rest woke late, on a clock counted from the time passed
     ticks, k = np.rint(result.y[executed]).astype(int), result.k[executed]
-    following = np.diff(k) == 1
-    advance = np.diff(ticks)[following]
-    assert np.median(advance) == 1 and np.mean(advance == 1) > 0.9
+    on_time = (np.diff(k) == 1) & (result.lateness[executed][1:] < 0.5 / RATE)
+    assert on_time.mean() > 0.5
+    np.testing.assert_array_equal(np.diff(ticks)[on_time], 1)
 
 
 def test_a_refused_call_stops_the_run_at_the_safe_output(driver, c_driver) -> None:

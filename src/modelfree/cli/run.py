@@ -112,7 +112,8 @@ OPTIONS = OptionTable(
         str,
         "auto",
         "compiled: the whole cycle in one numba loop, Python supervising; python: the cycle "
-        "in the interpreter; auto: compiled wherever the controller, plant and reference allow",
+        "in the interpreter; auto: compiled wherever the controller and the plant allow (the "
+        "run says which ran and why)",
         choices=("auto", "compiled", "python"),
     ),
     Option("slew_rate", float, None, "largest |du/dt|, input units per second", shown="none"),

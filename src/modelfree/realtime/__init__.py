@@ -3,7 +3,9 @@
 - :func:`run_loop` runs any controller against a :class:`Backend` at a fixed rate
   (default 10 kHz) with absolute deadlines, overrun accounting and one shutdown path
   (:class:`Shutdown`: safe output, log complete, status, exit code) for every way
-  out, signals included (:class:`StopRequest`).
+  out, signals included (:class:`StopRequest`). Two engines run the cycle by the same
+  rules: the compiled one (:mod:`modelfree.realtime.engine`, one numba loop in a worker
+  thread, the default wherever it can run) and the Python one.
 - Backends: :class:`SimBackend` (in-process plant), :class:`UDPBackend` (a
   :class:`PlantServer` in another process, ``modelfree serve-plant``, one client
   session at a time, with a watchdog) and :class:`DAQBackend` (NI-DAQmx,

@@ -10,7 +10,8 @@ naming what is missing); ``"python"`` runs the Python loop. The compiled cycle n
 - an in-process plant with a compiled kernel, a plant server (UDP), or an NI-DAQmx
   device whose driver library exports the per-cycle functions;
 - the default clock, a :class:`~modelfree.realtime.MonotonicClock` or a
-  :class:`~modelfree.realtime.FakeClock` (its virtual time, for deterministic tests);
+  :class:`~modelfree.realtime.FakeClock` (for deterministic tests: the cycle keeps its
+  virtual time by the same rule and writes it back, without recording the sleeps);
 - Linux's C library (the clock and sockets are called from compiled code).
 
 Every reference runs compiled: the supervisor samples it in Python ahead of the cycle.

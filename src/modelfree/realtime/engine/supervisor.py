@@ -12,10 +12,12 @@ worker thread (which releases the GIL) and, until the cycle returns,
   or clamp changes an output.
 
 Signals set :attr:`StopRequest.flag <modelfree.realtime.StopRequest.flag>` in the main
-thread, which the cycle reads every cycle; a failure of the supervisor itself (say the
-disk fills up) sets ``sync[abort]``. Either way the cycle returns at the top of its next
-cycle, and the run ends through :class:`~modelfree.realtime.shutdown.Shutdown` with the
-exception the Python engine would have raised. The log never loses a row: if the writer
+thread (the worker thread blocks SIGINT, SIGTERM and SIGHUP, so no system call of the
+cycle is interrupted by them), which the cycle reads every cycle; a failure of the
+supervisor itself (say the disk fills up) sets ``sync[abort]``. Either way the cycle
+returns at the top of its next cycle, and the run ends through
+:class:`~modelfree.realtime.shutdown.Shutdown` with the exception the Python engine would
+have raised. The log never loses a row: if the writer
 falls a whole ring behind, the cycle stops before it would overwrite a row not yet
 written (status "aborted", :class:`SupervisorBehindError`).
 
@@ -25,6 +27,7 @@ the worker thread alone, so the supervisor never competes with the cycle for its
 
 from __future__ import annotations
 
+import signal
 import threading
 import warnings
 from typing import Any
@@ -58,6 +61,7 @@ from modelfree.realtime.limiter import changed_message
 from modelfree.realtime.log import COLUMNS
 from modelfree.realtime.runner import _Loop
 from modelfree.realtime.shutdown import (
+    HANDLED,
     BadMeasurementError,
     ControllerFaultError,
     OverrunError,
@@ -67,8 +71,10 @@ from modelfree.realtime.timing import FakeClock, MonotonicClock, configure_proce
 
 __all__ = ["SERVICE_PERIOD", "CompiledLoop", "SupervisorBehindError", "cycle_plant"]
 
-SERVICE_PERIOD = 0.005
-"""Seconds between the supervisor's visits to the rings."""
+SERVICE_PERIOD = 0.05
+"""Longest time between the supervisor's visits to the rings, seconds (shorter for a ring
+of less than 0.4 s: an eighth of it). Each visit takes CPU time from whatever shares the
+supervisor's CPU, a plant server say, so it comes rarely."""
 TELEMETRY_WIDTH = 9
 
 
@@ -158,7 +164,8 @@ class CompiledLoop(_Loop):
         worker = threading.Thread(target=self._work, args=(arrays,), name="modelfree-cycle")
         worker.start()
         try:
-            while not self._done.wait(SERVICE_PERIOD):
+            period = min(SERVICE_PERIOD, self.ring * self.settings.period / 8)
+            while not self._done.wait(period):
                 self._service()
             self._service()
         except BaseException:
@@ -173,8 +180,10 @@ class CompiledLoop(_Loop):
             raise cause
 
     def _work(self, arrays: tuple) -> None:
-        """The worker thread: take the CPU and priority asked for, run the cycle."""
+        """The worker thread: block the stop signals (the main thread takes them and sets
+        the flag), take the CPU and priority asked for, run the cycle."""
         try:
+            signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
             configure_process(self.settings.cpu, self.settings.priority)
             self.status = cycle(*arrays)
         except BaseException as error:  # handed to the supervisor, which ends the run

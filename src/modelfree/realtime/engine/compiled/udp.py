@@ -115,10 +115,11 @@ def decode_header(buffer, length: int):
 def _send(s, fns, handles, out, kind: int, seq: int, value: float) -> int:
     """Send one datagram; a stop code (a refused connection is ignored: no reply will come)."""
     length = encode(out, kind, seq, handles[H.token], value)
-    sent = ffi.sendto(fns[F.sendto], handles[H.fd], out.ctypes.data, length, 0, 0, 0)
-    if sent < 0:
+    while ffi.sendto(fns[F.sendto], handles[H.fd], out.ctypes.data, length, 0, 0, 0) < 0:
         error = ffi.errno(fns[F.errno])
-        if error != REFUSED:
+        if error == REFUSED:
+            break
+        if error != errnos.EINTR:  # interrupted: send again, as Python's socket does
             s[C.error] = error
             return STOPS.os_error
     return STOPS.completed
