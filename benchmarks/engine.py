@@ -10,23 +10,27 @@ Runs, one after another, each for ``--duration`` seconds at ``--rate`` (5 s at 1
 3. the same two against ``modelfree serve-plant piezo`` over UDP (one server for both).
 
 Each ``modelfree run`` is a subprocess started as a user starts it, its figures read from
-its log's timing summary. Then it checks the targets:
+its log's timing summary. With ``--repeat N`` the five loops run N times, one round after
+another, and the table gives the median of each figure (on a machine whose load changes
+from one 5 s run to the next, so that no loop gets only the quiet or only the busy
+moments). Then it checks the targets:
 
 - in-process: missed deadlines of the compiled engine <= 2 x the floor's + 20;
 - over UDP: the compiled engine's cycle cost (compute) p50 <= 10 us, and its skipped
   cycles at most a third of the Python engine's.
 
-The server's watchdog and the runner's lost-plant timeout are set to 2 s, so that a
-stall of a loaded machine ends no run. Not a test: the figures depend on the machine and
-its load (printed at the start and at the end); rerun it on a quiet machine, with a CPU
-for the loop (``--cpu``) and one for the server (``--server-cpu``, ``--busy-poll``) if
-the machine has them. On a virtual
-machine a sleeping server costs the loop's ``sendto`` its wake-up (about 10 us on the one
-this was written on): ``--busy-poll`` shows the cost without it.
+The server's watchdog and the runner's lost-plant timeout are set to 2 s, and no run
+aborts on missed deadlines, so that a stall of a loaded machine ends no run.
+
+Not a test: the figures depend on the machine and its load (printed at the start and at
+the end). Rerun it on a quiet machine, with a CPU for the loop (``--cpu``) and one for
+the server (``--server-cpu``, ``--busy-poll``) if the machine has them. On a virtual
+machine a sleeping server costs the loop's ``sendto`` its wake-up (about 10 us on the
+one this was written on); ``--busy-poll`` shows the cost without it.
 
 Usage::
 
-    python benchmarks/engine.py [--duration 5] [--rate 10000] [--busy-poll]
+    python benchmarks/engine.py [--duration 5] [--rate 10000] [--repeat 1] [--busy-poll]
         [--cpu 1 --server-cpu 0] [--priority 50]
 """
 
@@ -41,10 +45,13 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from modelfree.realtime import read_log
 
 FLOOR_SOURCE = Path(__file__).with_name("floor.c")
 RUN = [sys.executable, "-m", "modelfree.cli", "run", "--controller", "mfapc"]
+FIGURES = ("missed", "skipped", "p99", "c50")
 PATIENCE = 2.0
 """Seconds the server's watchdog and the runner's lost-plant check wait, so that a stall of
 the loaded machine ends no run (neither figure counts in the table)."""
@@ -79,6 +86,7 @@ def run(label: str, plant: str, engine: str, folder: Path, args: argparse.Namesp
     log = folder / f"{engine}-{plant.split(':')[0]}.h5"
     options = ["--plant", plant, "--engine", engine, "--rate", f"{args.rate:g}"]
     options += ["--duration", f"{args.duration:g}", "--log", str(log)]
+    options += ["--max-misses", str(cycles_of(args))]  # measure every run to its end
     if args.cpu is not None:
         options += ["--cpu", str(args.cpu)]
     if args.priority is not None:
@@ -99,6 +107,10 @@ def run(label: str, plant: str, engine: str, folder: Path, args: argparse.Namesp
         "p99": 1e6 * summary["lateness_p99"],
         "c50": 1e6 * summary["compute_p50"],
     }
+
+
+def cycles_of(args: argparse.Namespace) -> int:
+    return round(args.rate * args.duration)
 
 
 def serve(args: argparse.Namespace) -> tuple[subprocess.Popen, int]:
@@ -126,59 +138,81 @@ def targets(rows: dict) -> list[tuple[str, bool]]:
     skipped, python_skipped = rows["compiled udp"]["skipped"], rows["python udp"]["skipped"]
     return [
         (
-            f"in-process: compiled missed {sim} <= 2 x floor {floor_missed} + 20 "
-            f"= {2 * floor_missed + 20}",
+            f"in-process: compiled missed {sim:.0f} <= 2 x floor {floor_missed:.0f} + 20 "
+            f"= {2 * floor_missed + 20:.0f}",
             sim <= 2 * floor_missed + 20,
         ),
         (f"UDP: compiled cycle cost p50 {cost:.1f} us <= 10 us", cost <= 10.0),
         (
-            f"UDP: compiled skipped {skipped} <= Python skipped {python_skipped} / 3 "
+            f"UDP: compiled skipped {skipped:.0f} <= Python skipped {python_skipped:.0f} / 3 "
             f"= {python_skipped / 3:.0f}",
             skipped <= python_skipped / 3,
         ),
     ]
 
 
+def round_of_runs(folder: Path, args: argparse.Namespace) -> dict[str, dict]:
+    """The five loops once: the floor, then each engine in-process and over UDP."""
+    rows = {"floor": floor(folder, args.rate, args.duration, args.cpu)}
+    for engine in ("compiled", "python"):
+        label = f"modelfree run --engine {engine}, in-process sim:piezo"
+        rows[f"{engine} sim"] = run(label, "sim:piezo", engine, folder, args)
+    proc, port = serve(args)
+    try:
+        for engine in ("compiled", "python"):
+            label = f"modelfree run --engine {engine}, UDP plant server"
+            rows[f"{engine} udp"] = run(label, f"udp://127.0.0.1:{port}", engine, folder, args)
+    finally:
+        proc.kill()
+        proc.wait()
+    return rows
+
+
+def medians(rounds: list[dict[str, dict]]) -> dict[str, dict]:
+    """Each loop's figures, the median over the rounds."""
+    return {
+        name: {
+            "loop": row["loop"],
+            **{key: float(np.median([r[name][key] for r in rounds])) for key in FIGURES},
+        }
+        for name, row in rounds[0].items()
+    }
+
+
 def main() -> None:
-    """Parse the options, run the five loops, print the table and the targets."""
+    """Parse the options, run the rounds, print the table and the targets."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=5.0, help="seconds per loop")
     parser.add_argument("--rate", type=float, default=10_000.0, help="loop rate, Hz")
+    parser.add_argument("--repeat", type=int, default=1, help="rounds of the five loops")
     parser.add_argument("--cpu", type=int, default=None, help="pin the loops to this CPU")
     parser.add_argument("--server-cpu", type=int, default=None, help="pin the server to this CPU")
     parser.add_argument("--priority", type=int, default=None, help="SCHED_FIFO for the runs")
     parser.add_argument("--busy-poll", action="store_true", help="the server spins on its socket")
     args = parser.parse_args()
-    print(
-        f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}, "
-        f"{os.cpu_count()} CPUs"
-    )
-    rows = {}
+    print(f"load average before: {_load()}, {os.cpu_count()} CPUs")
     with tempfile.TemporaryDirectory() as name:
-        folder = Path(name)
-        rows["floor"] = floor(folder, args.rate, args.duration, args.cpu)
-        for engine in ("compiled", "python"):
-            label = f"modelfree run --engine {engine}, in-process sim:piezo"
-            rows[f"{engine} sim"] = run(label, "sim:piezo", engine, folder, args)
-        proc, port = serve(args)
-        try:
-            for engine in ("compiled", "python"):
-                label = f"modelfree run --engine {engine}, UDP plant server"
-                rows[f"{engine} udp"] = run(label, f"udp://127.0.0.1:{port}", engine, folder, args)
-        finally:
-            proc.kill()
-            proc.wait()
-    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    cycles = round(args.rate * args.duration)
-    print(f"\n{args.duration:g} s at {args.rate:g} Hz ({cycles} deadlines) each\n")
+        rounds = [round_of_runs(Path(name), args) for _ in range(args.repeat)]
+    print(f"load average after: {_load()}")
+    rows = medians(rounds)
+    cycles = cycles_of(args)
+    each = "" if args.repeat == 1 else f", the median of {args.repeat} rounds"
+    print(f"\n{args.duration:g} s at {args.rate:g} Hz ({cycles} deadlines) each{each}\n")
     print("| loop | missed deadlines | skipped | lateness p99 (us) | cycle cost p50 (us) |")
     print("|---|---|---|---|---|")
     for row in rows.values():
         cost = "-" if row["c50"] != row["c50"] else f"{row['c50']:.1f}"
-        print(f"| {row['loop']} | {row['missed']} | {row['skipped']} | {row['p99']:.1f} | {cost} |")
+        print(
+            f"| {row['loop']} | {row['missed']:.0f} | {row['skipped']:.0f} | {row['p99']:.1f} "
+            f"| {cost} |"
+        )
     print()
     for text, met in targets(rows):
         print(f"{'met   ' if met else 'MISSED'} {text}")
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 if __name__ == "__main__":

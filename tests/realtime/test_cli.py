@@ -166,3 +166,26 @@ def test_the_stopped_line_says_what_reached_the_plant(tmp_path: Path) -> None:
         f"(after 30 cycles, t = 0.03 s); safe output -1 applied (the plant counted 30 cycles); "
         f"log {path}: 30 rows"
     )
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        ([], "engine: compiled (auto: the whole cycle runs in one numba loop)"),
+        (["--engine", "python"], "engine: python (engine 'python' asked for)"),
+        (["--no-compiled"], "engine: python (the controller MFAPC is a Python object, not a"),
+    ],
+)
+def test_run_says_which_engine_ran_and_why(argv: list[str], line: str, tmp_path, capsys) -> None:
+    log = tmp_path / "run.h5"
+    assert main(["run", "--duration", "0.05", "--log", str(log), *argv]) == 0
+    assert line in capsys.readouterr().out.splitlines()[1]
+    attrs = read_log(log).attrs
+    assert line == f"engine: {attrs['engine']} ({attrs['engine_reason']})"[: len(line)]
+
+
+def test_the_compiled_engine_needs_the_compiled_twin(capsys) -> None:
+    assert main(["run", "--duration", "0.05", "--engine", "compiled", "--no-compiled"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "--engine=compiled needs the controller's compiled twin, which --no-compiled" in err

@@ -36,6 +36,7 @@ from modelfree.realtime.engine.compiled.state import LAYOUT, C, Z
 from modelfree.realtime.engine.sim import NOISE_CHUNK, NoiseSupply
 from modelfree.realtime.limiter import OutputLimiter
 from modelfree.realtime.log import _hdf5
+from modelfree.realtime.telemetry import COLUMN, TelemetryRing
 
 from ._plants import Constant, Recorder, replay
 
@@ -106,6 +107,44 @@ def test_the_engines_log_the_same_run(case: dict, tmp_path: Path) -> None:
     assert c_warned == p_warned
     assert len(c_warned) == (1 if "settings" in case else 0)  # the first slewed output
     assert c_log.attrs["engine"] == "compiled" and p_log.attrs["engine"] == "python"
+
+
+def test_both_engines_feed_the_scope_the_same_rows() -> None:
+    rings = {}
+    for engine in ("compiled", "python"):
+        rings[engine] = TelemetryRing(capacity=4096)
+        run_loop(
+            fast(build_controller("pfdl")),
+            SimBackend(build_plant("piezo"), seed=2),
+            SINE,
+            cycles=2500,
+            clock=FakeClock(),
+            telemetry=rings[engine],
+            engine=engine,
+        )
+    assert rings["compiled"].written == rings["python"].written == 2500
+    np.testing.assert_array_equal(rings["compiled"].data, rings["python"].data)
+    assert np.isfinite(rings["compiled"].data[:2500, COLUMN["phi"]]).all()
+
+
+def test_a_full_telemetry_ring_drops_its_oldest_rows_and_the_log_keeps_all(tmp_path) -> None:
+    ring = TelemetryRing(capacity=64)
+    reader = ring.reader()
+    result = run_loop(
+        fast(build_controller("mfapc")),
+        SimBackend(build_plant("piezo"), seed=2),
+        SINE,
+        cycles=2500,
+        clock=FakeClock(),
+        telemetry=ring,
+        log=tmp_path / "run.h5",
+    )
+    rows = reader.read()
+    frame = read_log(tmp_path / "run.h5").reset_index()
+    assert result.engine == "compiled" and ring.written == 2500 and len(frame) == 2500
+    assert len(rows) == 63 and reader.dropped == 2500 - 63  # counted, never waited for
+    for name in ("k", "t", "r", "y", "u", "lateness"):
+        np.testing.assert_array_equal(rows[:, COLUMN[name]], frame[name].to_numpy()[-63:])
 
 
 def test_the_run_continues_the_twins_state_and_leaves_it_there(tmp_path: Path) -> None:

@@ -44,9 +44,11 @@ SOURCES: tuple[Path, ...] = (
     _PACKAGE / "plants" / "helicopter_model.py",
     *sorted((_PACKAGE / "realtime" / "engine" / "compiled").glob("*.py")),
     _PACKAGE / "realtime" / "protocol.py",
+    _PACKAGE / "realtime" / "telemetry.py",
 )
 """The files the kernels compile from: the kernels package, the shared formulas, and the
-real-time engine's compiled cycle with the protocol layout it reads."""
+real-time engine's compiled cycle with the protocol layout it reads and the telemetry
+``push`` it calls."""
 
 
 def source_digest(paths: Sequence[Path]) -> str:

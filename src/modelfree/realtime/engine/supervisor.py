@@ -11,6 +11,9 @@ worker thread (which releases the GIL) and, until the cycle returns,
 - warns, as the Python engine's output stage does, the first time the runner's slew limit
   or clamp changes an output.
 
+The live scope needs no visit: the cycle pushes its telemetry rows into the scope's ring
+itself, and the scope reads them from its own process.
+
 Signals set :attr:`StopRequest.flag <modelfree.realtime.StopRequest.flag>` in the main
 thread (the worker thread blocks SIGINT, SIGTERM and SIGHUP, so no system call of the
 cycle is interrupted by them), which the cycle reads every cycle; a failure of the
@@ -67,6 +70,7 @@ from modelfree.realtime.shutdown import (
     OverrunError,
     RunInterruptedError,
 )
+from modelfree.realtime.telemetry import WIDTH
 from modelfree.realtime.timing import FakeClock, MonotonicClock, configure_process
 
 __all__ = ["SERVICE_PERIOD", "CompiledLoop", "SupervisorBehindError", "cycle_plant"]
@@ -75,7 +79,6 @@ SERVICE_PERIOD = 0.05
 """Longest time between the supervisor's visits to the rings, seconds (shorter for a ring
 of less than 0.4 s: an eighth of it). Each visit takes CPU time from whatever shares the
 supervisor's CPU, a plant server say, so it comes rarely."""
-TELEMETRY_WIDTH = 9
 
 
 class SupervisorBehindError(OverrunError):
@@ -105,7 +108,7 @@ def _compile(compiled: registry.Core, plant_step: Any, c: np.ndarray) -> None:
     state = (step, c.copy(), w, plant_step, np.zeros(1), s)
     shared = (ints, ints, ints, np.zeros(1, dtype=np.int64), ints)
     rings = (floats, floats, floats, floats, octets, octets)
-    cycle(*state, *shared, *rings, *columns, np.zeros((2, TELEMETRY_WIDTH)), ints[:1].copy())
+    cycle(*state, *shared, *rings, *columns, np.zeros((2, WIDTH)), ints[:1].copy())
 
 
 class CompiledLoop(_Loop):
@@ -116,15 +119,13 @@ class CompiledLoop(_Loop):
     *args
         As the Python engine's loop: controller (a :func:`modelfree.kernels.fast` twin,
         whose state the cycle steps in place), backend, reference window, horizon,
-        settings, the ring of rows, cycles and the stop request.
-    telemetry : object, optional
-        A telemetry ring with ``data`` (rows of 9 float64) and ``head`` (one int64), fed
-        one row per executed cycle.
+        settings, the ring of rows, cycles and the stop request. Its ``telemetry`` (a
+        :class:`~modelfree.realtime.telemetry.TelemetryRing`, set by ``run_loop``) is fed
+        by the cycle itself.
     """
 
-    def __init__(self, *args: Any, telemetry: Any = None) -> None:
+    def __init__(self, *args: Any) -> None:
         super().__init__(*args)
-        self.telemetry = telemetry
         self.s = np.zeros(LAYOUT.size())  # the cycle's array, once it is built
         self.sync = np.zeros(len(SYNC), dtype=np.int64)
         self.inputs = min(self.ref.total, self.ring + self.horizon + 1)
@@ -205,7 +206,7 @@ class CompiledLoop(_Loop):
         self.inbox = np.zeros(codec.RECEIVE, dtype=np.uint8)
         columns = tuple(self.buffers[name] for name in COLUMNS)
         ring = self.telemetry
-        data = np.zeros((2, TELEMETRY_WIDTH)) if ring is None else ring.data
+        data = np.zeros((2, WIDTH)) if ring is None else ring.data
         head = np.zeros(1, dtype=np.int64) if ring is None else ring.head
         state = (self.controller._c, compiled.w, plant.step, plant.q, self.s)
         shared = (functions, handles, self.sync, self.stop.flag, scratch)

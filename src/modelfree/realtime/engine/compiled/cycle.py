@@ -21,8 +21,9 @@ What it shares with the supervisor, all preallocated:
   the cycle catches up);
 - the stop flag (:attr:`~modelfree.realtime.StopRequest.flag`) and ``sync[abort]``,
   read at the top of every cycle;
-- the telemetry ring (:mod:`modelfree.realtime.telemetry`), one row per executed cycle
-  when ``s[telemetry]`` is set.
+- the live scope's telemetry ring (:mod:`modelfree.realtime.telemetry`), one row per
+  executed cycle when ``s[telemetry]`` is set, by the same ``push`` as the Python
+  engine's: it drops the oldest row when the ring is full and never waits.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from modelfree.kernels.contract import PLANT, STEP
 from modelfree.kernels.wrappers import chain
 from modelfree.realtime.engine.compiled import clock, daq, ffi, sim, udp
 from modelfree.realtime.engine.compiled.state import DAQ, SIM, STOPS, SYNC, UDP, C
+from modelfree.realtime.telemetry import push
 
 __all__ = ["CYCLE", "limit", "run"]
 
@@ -172,15 +174,11 @@ def _write(s, fns, handles, scratch, out, plant, q, noise, u: float) -> int:
 
 
 @kernel
-def _telemetry(s, c, tel, head, k: int, t: float, r: float, y: float, u: float, late: float):
-    """One telemetry row, dropping the oldest when the ring is full (the scope's rule)."""
-    written = head[0]
-    row = tel[written % tel.shape[0]]
+def _telemetry(s, c, tel, head, k: int, r: float, y: float, u: float, late: float) -> None:
+    """The scope's row of an executed cycle (:func:`modelfree.realtime.telemetry.push`)."""
     phi_at = int(s[C.phi_at])
-    row[0], row[1], row[2], row[3], row[4], row[5] = k, t, r, y, u, late
-    row[6] = c[phi_at] if phi_at >= 0 else np.nan
-    row[7], row[8] = s[C.skipped], s[C.missed]
-    ffi.store_release(head, 0, written + 1)
+    phi = c[phi_at] if phi_at >= 0 else np.nan
+    push(tel, head, k, k * s[C.period], r, y, u, late, phi, int(s[C.skipped]), int(s[C.missed]))
 
 
 @typed_kernel(CYCLE, nogil=True)
@@ -276,7 +274,7 @@ def run(
                     s[C.value], s[C.at] = end - wake, k
                     return _stop(s, sync, STOPS.overrun)
             if s[C.telemetry] != 0.0:
-                _telemetry(s, c, tel, tel_head, k, k * period, r, y, u, wake - deadline)
+                _telemetry(s, c, tel, tel_head, k, r, y, u, wake - deadline)
             late = missed
         k = int((end - t0) / period) + 1 if late else k + 1
         if min(k, cycles) > first:
