@@ -51,7 +51,7 @@ from modelfree.realtime import read_log
 
 FLOOR_SOURCE = Path(__file__).with_name("floor.c")
 RUN = [sys.executable, "-m", "modelfree.cli", "run", "--controller", "mfapc"]
-FIGURES = ("missed", "skipped", "p99", "c50")
+FIGURES = ("missed", "skipped", "unanswered", "p99", "c50")
 PATIENCE = 2.0
 """Seconds the server's watchdog and the runner's lost-plant check wait, so that a stall of
 the loaded machine ends no run (neither figure counts in the table)."""
@@ -76,6 +76,7 @@ def floor(folder: Path, rate: float, duration: float, cpu: int | None) -> dict:
         "loop": "plain C busy-spin loop (the floor)",
         "missed": int(values["missed"]),
         "skipped": int(values["skipped"]),
+        "unanswered": float("nan"),
         "p99": float(values["lateness_p99"]),
         "c50": float("nan"),
     }
@@ -104,6 +105,7 @@ def run(label: str, plant: str, engine: str, folder: Path, args: argparse.Namesp
         "loop": label,
         "missed": summary["missed"],
         "skipped": summary["skipped"],
+        "unanswered": summary["unanswered"],
         "p99": 1e6 * summary["lateness_p99"],
         "c50": 1e6 * summary["compute_p50"],
     }
@@ -198,17 +200,24 @@ def main() -> None:
     cycles = cycles_of(args)
     each = "" if args.repeat == 1 else f", the median of {args.repeat} rounds"
     print(f"\n{args.duration:g} s at {args.rate:g} Hz ({cycles} deadlines) each{each}\n")
-    print("| loop | missed deadlines | skipped | lateness p99 (us) | cycle cost p50 (us) |")
-    print("|---|---|---|---|---|")
+    print(
+        "| loop | missed deadlines | skipped | of which unanswered | lateness p99 (us) "
+        "| cycle cost p50 (us) |"
+    )
+    print("|---|---|---|---|---|---|")
     for row in rows.values():
-        cost = "-" if row["c50"] != row["c50"] else f"{row['c50']:.1f}"
+        unanswered, cost = _figure(row["unanswered"], ".0f"), _figure(row["c50"], ".1f")
         print(
-            f"| {row['loop']} | {row['missed']:.0f} | {row['skipped']:.0f} | {row['p99']:.1f} "
-            f"| {cost} |"
+            f"| {row['loop']} | {row['missed']:.0f} | {row['skipped']:.0f} | {unanswered} "
+            f"| {row['p99']:.1f} | {cost} |"
         )
     print()
     for text, met in targets(rows):
         print(f"{'met   ' if met else 'MISSED'} {text}")
+
+
+def _figure(value: float, spec: str) -> str:
+    return "-" if value != value else format(value, spec)
 
 
 def _load() -> str:
