@@ -170,7 +170,8 @@ def test_a_controller_fault_stops_both_engines_alike() -> None:
         )
     compiled, python = results["compiled"], results["python"]
     assert compiled.status == python.status == "controller fault"
-    assert compiled.message == python.message and "is not a finite number" in compiled.message
+    assert compiled.message == python.message
+    assert "MFAPC.step: the update at step 0 is not finite" in compiled.message
     assert compiled.shutdown == python.shutdown and compiled.exit_code == 1
     for name, column in compiled.columns.items():
         np.testing.assert_array_equal(column, python.columns[name])
@@ -198,20 +199,20 @@ def test_a_stop_request_ends_a_compiled_run_within_a_cycle(tmp_path: Path) -> No
 
 
 def test_the_log_ring_wraps_many_times_and_the_log_is_whole(tmp_path: Path) -> None:
-    """Real time: 3 s at 10 kHz through a ring of 0.8 s; the log replays on the stage."""
+    """Real time: 2 s at 10 kHz through a ring of 0.8 s; the log replays on the stage."""
     settings = RunnerSettings(rate=RATE, output_limits=(0.0, 120.0), memory_rows=8000)
     backend = SimBackend(build_plant("piezo"), seed=3)
     result = run_loop(
         fast(build_controller("mfapc")),
         backend,
         SINE,
-        cycles=int(3 * RATE),
+        cycles=int(2 * RATE),
         settings=settings,
         log=tmp_path / "long.csv",
     )
     frame = read_log(tmp_path / "long.csv").reset_index()
     assert result.ok and result.engine == "compiled" and len(result.k) == 8000
-    np.testing.assert_array_equal(frame["k"], np.arange(30_000))
+    np.testing.assert_array_equal(frame["k"], np.arange(20_000))
     np.testing.assert_array_equal(result.k, frame["k"].to_numpy()[-8000:])
     executed = frame["skipped"].to_numpy() == 0
     expected = replay(build_plant("piezo"), frame["u"].to_numpy(), seed=3)

@@ -201,7 +201,7 @@ class CompiledLoop(_Loop):
         plant.functions_into(functions)
         plant.handles(handles)
         scratch = np.zeros(len(Z), dtype=np.int64)
-        window, wrapped = np.zeros(self.horizon), np.zeros(self.horizon)
+        self.window, wrapped = np.zeros(self.horizon), np.zeros(self.horizon)
         out = np.zeros(codec.SIZE + codec.VALUE, dtype=np.uint8)
         self.inbox = np.zeros(codec.RECEIVE, dtype=np.uint8)
         columns = tuple(self.buffers[name] for name in COLUMNS)
@@ -210,7 +210,7 @@ class CompiledLoop(_Loop):
         head = np.zeros(1, dtype=np.int64) if ring is None else ring.head
         state = (self.controller._c, compiled.w, plant.step, plant.q, self.s)
         shared = (functions, handles, self.sync, self.stop.flag, scratch)
-        rings = (self.reference, self.noise, window, wrapped, out, self.inbox)
+        rings = (self.reference, self.noise, self.window, wrapped, out, self.inbox)
         return (kernel.step, *state, *shared, *rings, *columns, data, head)
 
     def _settings(self, kernel: registry.ControllerKernel) -> dict[str, float]:
@@ -300,6 +300,24 @@ class CompiledLoop(_Loop):
             self.clock.time = float(s[C.now])
         self.plant.sync(s)
 
+    def _controller_fault(self) -> ControllerFaultError:
+        """The error of the step whose output was not finite, as the Python engine has it.
+
+        The kernel left its array as it was, so the twin's own ``step`` on the same
+        measurement and reference meets the same overflow and raises the controller
+        class's error (its step number included), which the Python engine reports.
+        """
+        controller = self.controller
+        try:
+            u = controller.step(float(self.s[C.measured]), self.window.copy())
+        except Exception as error:
+            fault = ControllerFaultError(
+                f"{type(controller).__name__}.step raised {type(error).__name__}: {error}"
+            )
+            fault.__cause__ = error
+            return fault
+        return ControllerFaultError(f"the controller output u={u!r} is not a finite number")
+
     def _cause(self) -> BaseException | None:
         """The exception the Python engine would have raised for this stop (None: completed)."""
         if self.failure is not None:
@@ -318,9 +336,7 @@ class CompiledLoop(_Loop):
         if status == stops.bad_measurement:
             return BadMeasurementError(f"non-finite measurement y={float(s[C.value])!r}")
         if status == stops.bad_output:
-            return ControllerFaultError(
-                f"the controller output u={float(s[C.value])!r} is not a finite number"
-            )
+            return self._controller_fault()
         if status == stops.log_behind:
             return SupervisorBehindError(
                 f"the log writer fell {self.ring} rows behind the loop (its whole ring, "

@@ -249,8 +249,8 @@ def run(
             for i in range(horizon):
                 win[i] = ref[(k + 1 + i) % inputs]
             u = chain(step, c, w, y, math.nan, win, 0, zwin)
-            if not math.isfinite(u):
-                s[C.value] = u
+            if not math.isfinite(u):  # the kernel left c as it was: the supervisor asks why
+                s[C.value], s[C.measured] = u, y
                 return _stop(s, sync, STOPS.bad_output)
             u = limit(s, u)
             stop = _write(s, fns, handles, scratch, out, plant, q, noise, u)

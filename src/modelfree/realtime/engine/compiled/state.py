@@ -167,6 +167,7 @@ LAYOUT = Layout(
     field("status", scratch=True),
     field("signal", scratch=True),
     field("value", scratch=True),
+    field("measured", scratch=True),
     field("at", scratch=True),
     field("error", scratch=True),
     field("call", scratch=True),
