@@ -20,12 +20,13 @@ cycle is interrupted by them), which the cycle reads every cycle; a failure of t
 supervisor itself (say the disk fills up) sets ``sync[abort]``. Either way the cycle
 returns at the top of its next cycle, and the run ends through
 :class:`~modelfree.realtime.shutdown.Shutdown` with the exception the Python engine would
-have raised. The log never loses a row: if the writer
-falls a whole ring behind, the cycle stops before it would overwrite a row not yet
-written (status "aborted", :class:`SupervisorBehindError`).
+have raised. The log never loses a row: if the writer falls a whole ring behind, the
+cycle stops before it would overwrite a row not yet written (status "aborted",
+:class:`SupervisorBehindError`).
 
 CPU affinity and real-time priority (``RunnerSettings.cpu`` / ``priority``) are given to
-the worker thread alone, so the supervisor never competes with the cycle for its CPU.
+the worker thread alone: the supervisor keeps normal priority, since at the cycle's
+SCHED_FIFO priority it would never run on the CPU the cycle spins on.
 """
 
 from __future__ import annotations
@@ -131,6 +132,8 @@ class CompiledLoop(_Loop):
         self.inputs = min(self.ref.total, self.ring + self.horizon + 1)
         self.reference = np.zeros(self.inputs)
         self.noise = np.zeros(self.inputs)
+        self.window = np.zeros(self.horizon)  # the reference window of the cycle running
+        self.inbox = np.zeros(codec.RECEIVE, dtype=np.uint8)  # the last datagram received
         self.status: int | None = None
         self.failure: BaseException | None = None
         self.plant: CyclePlant | None = None
@@ -201,9 +204,8 @@ class CompiledLoop(_Loop):
         plant.functions_into(functions)
         plant.handles(handles)
         scratch = np.zeros(len(Z), dtype=np.int64)
-        self.window, wrapped = np.zeros(self.horizon), np.zeros(self.horizon)
+        wrapped = np.zeros(self.horizon)
         out = np.zeros(codec.SIZE + codec.VALUE, dtype=np.uint8)
-        self.inbox = np.zeros(codec.RECEIVE, dtype=np.uint8)
         columns = tuple(self.buffers[name] for name in COLUMNS)
         ring = self.telemetry
         data = np.zeros((2, WIDTH)) if ring is None else ring.data

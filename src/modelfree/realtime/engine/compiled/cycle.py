@@ -37,7 +37,7 @@ from modelfree.kernels._cache import kernel, typed_kernel
 from modelfree.kernels.contract import PLANT, STEP
 from modelfree.kernels.wrappers import chain
 from modelfree.realtime.engine.compiled import clock, daq, ffi, sim, udp
-from modelfree.realtime.engine.compiled.state import DAQ, SIM, STOPS, SYNC, UDP, C
+from modelfree.realtime.engine.compiled.state import SIM, STOPS, SYNC, UDP, C
 from modelfree.realtime.telemetry import push
 
 __all__ = ["CYCLE", "limit", "run"]
@@ -168,9 +168,7 @@ def _write(s, fns, handles, scratch, out, plant, q, noise, u: float) -> int:
         return STOPS.completed
     if kind == UDP:
         return udp.write(s, fns, handles, out, u)
-    if kind == DAQ:
-        return daq.write(s, fns, handles, scratch, u)
-    return STOPS.completed
+    return daq.write(s, fns, handles, scratch, u)
 
 
 @kernel
