@@ -184,8 +184,17 @@ def test_run_says_which_engine_ran_and_why(argv: list[str], line: str, tmp_path,
     assert line == f"engine: {attrs['engine']} ({attrs['engine_reason']})"[: len(line)]
 
 
-def test_the_compiled_engine_needs_the_compiled_twin(capsys) -> None:
-    assert main(["run", "--duration", "0.05", "--engine", "compiled", "--no-compiled"]) == 2
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--no-compiled"], "--engine=compiled needs the controller's compiled twin, which --no-"),
+        (
+            ["--plant", "sim:helicopter", "--rate", "500"],
+            "--engine=compiled cannot run this loop: plant Helicopter3DOF runs in the vector loop",
+        ),
+    ],
+)
+def test_the_compiled_engine_refuses_what_it_cannot_run(argv, needle: str, capsys) -> None:
+    assert main(["run", "--duration", "0.05", "--engine", "compiled", *argv]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1
-    assert "--engine=compiled needs the controller's compiled twin, which --no-compiled" in err
+    assert err.count("\n") == 1 and needle in err

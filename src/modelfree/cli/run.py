@@ -332,6 +332,7 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
     settings = _settings(options, controller)
     _run_checks.check_safe_output(settings)
     backend = make_backend(options)
+    _check_engine(options, controller, backend)
     extra = {"options": dict(options)}
     scope = _start_scope(options, controller) if options["scope"] else None
     try:
@@ -361,6 +362,15 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
     if not result.ok:
         print(stopped_line(result), file=sys.stderr)
     return result.exit_code
+
+
+def _check_engine(options: Resolved, controller: Any, backend: Any) -> None:
+    """Refuse ``--engine compiled`` for a loop the compiled engine cannot run, saying why."""
+    from modelfree.realtime.engine import compiled_unsupported
+
+    problem = options["engine"] == "compiled" and compiled_unsupported(controller, backend)
+    if problem:
+        raise ValueError(f"{options.where('engine')}=compiled cannot run this loop: {problem}")
 
 
 def _check_scope(options: Resolved) -> None:
