@@ -27,7 +27,7 @@ from ._plants import helper
 
 PERIOD = 1e-3
 CYCLES = 600
-TOKEN = 0xC0FFEE_5EED_F00D_42
+TOKEN = 0xFEDC_BA98_7654_3210  # the top bit set: an int64 of the cycle is negative
 
 
 def script(**changes: object) -> dict:
