@@ -8,6 +8,7 @@ zero on a virtual clock). UDP replies from a scripted server are in
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 import warnings
@@ -175,6 +176,20 @@ def test_a_controller_fault_stops_both_engines_alike() -> None:
     assert compiled.shutdown == python.shutdown and compiled.exit_code == 1
     for name, column in compiled.columns.items():
         np.testing.assert_array_equal(column, python.columns[name])
+
+
+def test_the_supervisor_gives_its_thread_back_the_cpus_it_had() -> None:
+    """During the run it keeps off the cycle's CPU; afterwards it has every CPU it had."""
+    before = os.sched_getaffinity(0)
+    result = run_loop(
+        fast(build_controller("cfdl")),
+        SimBackend(build_plant("piezo"), seed=0),
+        SINE,
+        cycles=3000,
+        settings=RunnerSettings(rate=RATE, memory_rows=2000, log_block=250),
+    )
+    assert result.ok and result.engine == "compiled"
+    assert os.sched_getaffinity(0) == before
 
 
 def test_a_stop_request_ends_a_compiled_run_within_a_cycle(tmp_path: Path) -> None:

@@ -26,11 +26,15 @@ cycle stops before it would overwrite a row not yet written (status "aborted",
 
 CPU affinity and real-time priority (``RunnerSettings.cpu`` / ``priority``) are given to
 the worker thread alone: the supervisor keeps normal priority, since at the cycle's
-SCHED_FIFO priority it would never run on the CPU the cycle spins on.
+SCHED_FIFO priority it would never run on the CPU the cycle spins on. At each visit the
+supervisor keeps itself off the CPU the cycle is on (where the machine has another): a
+visit woken there would preempt the spinning cycle and make it miss its deadline.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import threading
 import warnings
@@ -80,6 +84,16 @@ SERVICE_PERIOD = 0.05
 """Longest time between the supervisor's visits to the rings, seconds (shorter for a ring
 of less than 0.4 s: an eighth of it). Each visit takes CPU time from whatever shares the
 supervisor's CPU, a plant server say, so it comes rarely."""
+
+
+def _cpu_of(thread: int) -> int | None:
+    """The CPU a thread of this process last ran on (Linux), or None if unknown."""
+    try:
+        with open(f"/proc/self/task/{thread}/stat", encoding="ascii") as stat:
+            fields = stat.read().rpartition(")")[2].split()
+    except OSError:
+        return None
+    return int(fields[36]) if len(fields) > 36 else None  # field 39, "processor"
 
 
 class SupervisorBehindError(OverrunError):
@@ -139,6 +153,10 @@ class CompiledLoop(_Loop):
         self.plant: CyclePlant | None = None
         self._warned: set[str] = set()
         self._done = threading.Event()
+        self._started = threading.Event()
+        self._worker: int | None = None  # the worker thread's id, once it runs
+        self._cpus: set[int] = set()  # the CPUs this thread may run on
+        self._avoided: int | None = None  # the CPU it keeps off
 
     def _configure(self) -> None:
         """Nothing for the process: the worker thread takes the CPU and priority."""
@@ -166,8 +184,11 @@ class CompiledLoop(_Loop):
         arrays = self._arrays()
         self._supply()
         worker = threading.Thread(target=self._work, args=(arrays,), name="modelfree-cycle")
+        self._cpus = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else set()
         worker.start()
         try:
+            self._started.wait()
+            self._keep_off_the_cycle()
             period = min(SERVICE_PERIOD, self.ring * self.settings.period / 8)
             while not self._done.wait(period):
                 self._service()
@@ -178,6 +199,8 @@ class CompiledLoop(_Loop):
             raise
         finally:
             worker.join()
+            if self._avoided is not None:  # give this thread back the CPUs it had
+                os.sched_setaffinity(0, self._cpus)
             self._settle()
         cause = self._cause()
         if cause is not None:
@@ -187,12 +210,15 @@ class CompiledLoop(_Loop):
         """The worker thread: block the stop signals (the main thread takes them and sets
         the flag), take the CPU and priority asked for, run the cycle."""
         try:
+            self._worker = threading.get_native_id()
             signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
             configure_process(self.settings.cpu, self.settings.priority)
+            self._started.set()
             self.status = cycle(*arrays)
         except BaseException as error:  # handed to the supervisor, which ends the run
             self.failure = error
         finally:
+            self._started.set()
             self._done.set()
 
     def _arrays(self) -> tuple:
@@ -207,6 +233,8 @@ class CompiledLoop(_Loop):
         wrapped = np.zeros(self.horizon)
         out = np.zeros(codec.SIZE + codec.VALUE, dtype=np.uint8)
         columns = tuple(self.buffers[name] for name in COLUMNS)
+        for column in columns:  # fault their pages in now, not one by one in the cycle
+            column.fill(0)
         ring = self.telemetry
         data = np.zeros((2, WIDTH)) if ring is None else ring.data
         head = np.zeros(1, dtype=np.int64) if ring is None else ring.head
@@ -270,6 +298,7 @@ class CompiledLoop(_Loop):
 
     def _service(self) -> None:
         """Log the complete blocks, free their slots, supply inputs, warn of limited outputs."""
+        self._keep_off_the_cycle()
         self.rows = int(self.sync[SYNC.rows])
         while self.rows - self.logged >= self.settings.log_block:
             self._block_done()
@@ -278,6 +307,16 @@ class CompiledLoop(_Loop):
         self.sync[SYNC.freed] = self.logged if self.writer is None else self.writer.rows
         self._supply()
         self._warn_limited()
+
+    def _keep_off_the_cycle(self) -> None:
+        """Run this thread on the CPUs other than the one the cycle is on, if there are any."""
+        cpu = None if self._worker is None else _cpu_of(self._worker)
+        others = self._cpus - {cpu}
+        if cpu is None or cpu == self._avoided or not others:
+            return
+        with contextlib.suppress(OSError):  # not allowed: visit from anywhere
+            os.sched_setaffinity(0, others)
+            self._avoided = cpu
 
     def _warn_limited(self) -> None:
         """The first slewed and the first clamped output, as the Python output stage warns."""
