@@ -198,3 +198,22 @@ def test_the_compiled_engine_refuses_what_it_cannot_run(argv, needle: str, capsy
     assert main(["run", "--duration", "0.05", "--engine", "compiled", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err
+
+
+def test_run_warns_when_most_cycles_were_skipped(capsys) -> None:
+    from modelfree.cli import run
+    from modelfree.realtime import TimingSummary
+
+    def summary(cycles: int, skipped: int, unanswered: int) -> TimingSummary:
+        return TimingSummary(cycles, skipped, unanswered, 0, 0, *[0.0] * 7)
+
+    assert run.skipped_warning(summary(900, 100, 0), 10000.0) is None
+    assert run.skipped_warning(summary(0, 0, 0), 10000.0) is None
+    assert run.skipped_warning(summary(34, 19966, 19900), 10000.0) == (
+        "modelfree run: warning: 19966 of 20000 cycles (100%) were skipped, the input held "
+        "(19900 got no measurement in time): the loop did not keep 10000 Hz; a lower --rate, "
+        "or a faster link to the plant"
+    )
+    assert "their deadlines passed during overruns" in run.skipped_warning(
+        summary(800, 201, 0), 1000.0
+    )

@@ -78,12 +78,14 @@ def draw() -> Figure:
         28,
         14,
         "realtime.run_loop",
-        "fixed rate, absolute deadlines\nsafe output on every exit\n(modelfree run)",
+        "fixed rate, absolute deadlines\ncompiled cycle or Python engine\n"
+        "safe output on every exit",
         ORANGE,
     )
     for x in (16, 50, 84):
         _arrow(ax, (x, 51.4), (x, 46.6))
     _arrow(ax, (30.4, 39), (35.6, 39), "hands over,\nsame numbers", offset=(0, 3.8))
+    _arrow(ax, (64.4, 39), (69.6, 39), "compiled\ncycle", offset=(0, 3.8))
     _box(
         ax,
         2,

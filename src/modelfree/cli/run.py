@@ -430,6 +430,32 @@ def stopped_line(result: Any) -> str:
     return f"modelfree run: stopped: {result.status}: {result.message}; {safe}{log}{missing}"
 
 
+SKIPPED_WARNING = 0.1
+"""Fraction of the cycles skipped above which ``modelfree run`` warns that the rate was not kept."""
+
+
+def skipped_warning(summary: Any, rate: float) -> str | None:
+    """The warning line of a run that skipped more than :data:`SKIPPED_WARNING` of its cycles.
+
+    A run can complete while holding the input through most of its cycles (a USB-like
+    round trip at 10 kHz answers a cycle in a few hundred); its tracking figures then
+    score only the few cycles that ran, so the run says so rather than pass in silence.
+    """
+    total = summary.cycles + summary.skipped
+    if total == 0 or summary.skipped <= SKIPPED_WARNING * total:
+        return None
+    cause = (
+        f"{summary.unanswered} got no measurement in time"
+        if summary.unanswered
+        else "their deadlines passed during overruns"
+    )
+    return (
+        f"modelfree run: warning: {summary.skipped} of {total} cycles "
+        f"({summary.skipped / total:.0%}) were skipped, the input held ({cause}): the loop did "
+        f"not keep {rate:g} Hz; a lower --rate, or a faster link to the plant"
+    )
+
+
 def report(result: Any, options: Resolved) -> None:
     """Print tracking metrics (executed cycles) and the timing summary of a run."""
     from modelfree import metrics
@@ -450,6 +476,9 @@ def report(result: Any, options: Resolved) -> None:
         )
     if len(result.k):
         print(result.summary.format())
+    warning = skipped_warning(result.summary, float(options["rate"]))
+    if result.ok and warning is not None:  # a stopped run's own line says why it stopped
+        print(warning, file=sys.stderr)
     if any(result.limiter.values()):
         print(f"limited by the runner: {result.limiter}")
     if result.log_path is not None:
