@@ -166,3 +166,54 @@ def test_the_stopped_line_says_what_reached_the_plant(tmp_path: Path) -> None:
         f"(after 30 cycles, t = 0.03 s); safe output -1 applied (the plant counted 30 cycles); "
         f"log {path}: 30 rows"
     )
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        ([], "engine: compiled (auto: the whole cycle runs in one numba loop)"),
+        (["--engine", "python"], "engine: python (engine 'python' asked for)"),
+        (["--no-compiled"], "engine: python (the controller MFAPC is a Python object, not a"),
+    ],
+)
+def test_run_says_which_engine_ran_and_why(argv: list[str], line: str, tmp_path, capsys) -> None:
+    log = tmp_path / "run.h5"
+    assert main(["run", "--duration", "0.05", "--log", str(log), *argv]) == 0
+    assert line in capsys.readouterr().out.splitlines()[1]
+    attrs = read_log(log).attrs
+    assert line == f"engine: {attrs['engine']} ({attrs['engine_reason']})"[: len(line)]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--no-compiled"], "--engine=compiled needs the controller's compiled twin, which --no-"),
+        (
+            ["--plant", "sim:helicopter", "--rate", "500"],
+            "--engine=compiled cannot run this loop: plant Helicopter3DOF runs in the vector loop",
+        ),
+    ],
+)
+def test_the_compiled_engine_refuses_what_it_cannot_run(argv, needle: str, capsys) -> None:
+    assert main(["run", "--duration", "0.05", "--engine", "compiled", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+
+
+def test_run_warns_when_most_cycles_were_skipped(capsys) -> None:
+    from modelfree.cli import run
+    from modelfree.realtime import TimingSummary
+
+    def summary(cycles: int, skipped: int, unanswered: int) -> TimingSummary:
+        return TimingSummary(cycles, skipped, unanswered, 0, 0, *[0.0] * 7)
+
+    assert run.skipped_warning(summary(900, 100, 0), 10000.0) is None
+    assert run.skipped_warning(summary(0, 0, 0), 10000.0) is None
+    assert run.skipped_warning(summary(34, 19966, 19900), 10000.0) == (
+        "modelfree run: warning: 19966 of 20000 cycles (100%) were skipped, the input held "
+        "(19900 got no measurement in time): the loop did not keep 10000 Hz; a lower --rate, "
+        "or a faster link to the plant"
+    )
+    assert "their deadlines passed during overruns" in run.skipped_warning(
+        summary(800, 201, 0), 1000.0
+    )

@@ -107,6 +107,15 @@ OPTIONS = OptionTable(
         True,
         "step the controller with its compiled twin, or with --no-compiled the Python class",
     ),
+    Option(
+        "engine",
+        str,
+        "auto",
+        "compiled: the whole cycle in one numba loop, Python supervising; python: the cycle "
+        "in the interpreter; auto: compiled wherever the controller and the plant allow (the "
+        "run says which ran and why)",
+        choices=("auto", "compiled", "python"),
+    ),
     Option("slew_rate", float, None, "largest |du/dt|, input units per second", shown="none"),
     Option("safe_output", float, 0.0, "output sent on every exit"),
     Option("max_misses", int, 100, "abort after this many consecutive missed deadlines"),
@@ -323,6 +332,7 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
     settings = _settings(options, controller)
     _run_checks.check_safe_output(settings)
     backend = make_backend(options)
+    _check_engine(options, controller, backend)
     extra = {"options": dict(options)}
     scope = _start_scope(options, controller) if options["scope"] else None
     try:
@@ -336,6 +346,7 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
             extra=extra,
             stop=stop,
             telemetry=scope.ring if scope is not None else None,
+            engine=options["engine"],
         )
     except (PlantBusyError, PlantLostError, DAQUnavailableError) as error:  # open: nothing ran
         print(f"modelfree run: cannot start: {error}", file=sys.stderr)
@@ -351,6 +362,15 @@ def _run(args: argparse.Namespace, stop: Any) -> int:
     if not result.ok:
         print(stopped_line(result), file=sys.stderr)
     return result.exit_code
+
+
+def _check_engine(options: Resolved, controller: Any, backend: Any) -> None:
+    """Refuse ``--engine compiled`` for a loop the compiled engine cannot run, saying why."""
+    from modelfree.realtime.engine import compiled_unsupported
+
+    problem = options["engine"] == "compiled" and compiled_unsupported(controller, backend)
+    if problem:
+        raise ValueError(f"{options.where('engine')}=compiled cannot run this loop: {problem}")
 
 
 def _check_scope(options: Resolved) -> None:
@@ -410,6 +430,32 @@ def stopped_line(result: Any) -> str:
     return f"modelfree run: stopped: {result.status}: {result.message}; {safe}{log}{missing}"
 
 
+SKIPPED_WARNING = 0.1
+"""Fraction of the cycles skipped above which ``modelfree run`` warns that the rate was not kept."""
+
+
+def skipped_warning(summary: Any, rate: float) -> str | None:
+    """The warning line of a run that skipped more than :data:`SKIPPED_WARNING` of its cycles.
+
+    A run can complete while holding the input through most of its cycles (a USB-like
+    round trip at 10 kHz answers a cycle in a few hundred); its tracking figures then
+    score only the few cycles that ran, so the run says so rather than pass in silence.
+    """
+    total = summary.cycles + summary.skipped
+    if total == 0 or summary.skipped <= SKIPPED_WARNING * total:
+        return None
+    cause = (
+        f"{summary.unanswered} got no measurement in time"
+        if summary.unanswered
+        else "their deadlines passed during overruns"
+    )
+    return (
+        f"modelfree run: warning: {summary.skipped} of {total} cycles "
+        f"({summary.skipped / total:.0%}) were skipped, the input held ({cause}): the loop did "
+        f"not keep {rate:g} Hz; a lower --rate, or a faster link to the plant"
+    )
+
+
 def report(result: Any, options: Resolved) -> None:
     """Print tracking metrics (executed cycles) and the timing summary of a run."""
     from modelfree import metrics
@@ -418,6 +464,7 @@ def report(result: Any, options: Resolved) -> None:
         f"{options['controller']} on {options['plant']}, reference {options['reference']}, "
         f"{options['rate']:g} Hz: {result.status}"
     )
+    print(f"engine: {result.engine} ({result.engine.reason})")
     executed = result.skipped == 0
     if executed.any():
         r, y = result.r[executed], result.y[executed]
@@ -429,6 +476,9 @@ def report(result: Any, options: Resolved) -> None:
         )
     if len(result.k):
         print(result.summary.format())
+    warning = skipped_warning(result.summary, float(options["rate"]))
+    if result.ok and warning is not None:  # a stopped run's own line says why it stopped
+        print(warning, file=sys.stderr)
     if any(result.limiter.values()):
         print(f"limited by the runner: {result.limiter}")
     if result.log_path is not None:
