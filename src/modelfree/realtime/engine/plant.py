@@ -1,10 +1,11 @@
 """What the compiled cycle needs from a backend, and its defaults.
 
-Each backend that runs compiled has an adapter (:mod:`.sim`, :mod:`.udp`, :mod:`.daq`),
-built once the backend is open. It gives the cycle its fields of the cycle array, its
-handles and C functions (and, in-process, the plant's kernel, array and noise), and
-after the run writes the cycle's state back into the backend, so the backend's own
-``release`` and ``close`` end the run as in the Python engine.
+Each backend that runs compiled has an adapter (:mod:`~modelfree.realtime.engine.sim`,
+:mod:`~modelfree.realtime.engine.udp`, :mod:`~modelfree.realtime.engine.daq`), built
+once the backend is open. It gives the cycle its fields of the cycle array, its handles
+and C functions (and, in-process, the plant's kernel, array and noise), and after the
+run writes the cycle's state back into the backend, so the backend's own ``release``
+and ``close`` end the run as in the Python engine.
 """
 
 from __future__ import annotations

@@ -211,7 +211,7 @@ def run(
     tel,
     tel_head,
 ) -> int:
-    """Run the cycles ``s[rows] .. s[cycles] - 1`` (see the module docstring); a stop code."""
+    """Run the cycles from ``s[rows]`` to ``s[cycles] - 1`` (module docstring); a stop code."""
     cols = (k_col, t_col, r_col, y_col, u_col, late_col, comp_col, miss_col, seq_col, skip_col)
     period, cycles, horizon = s[C.period], int(s[C.cycles]), int(s[C.horizon])
     ring, inputs = int(s[C.ring]), int(s[C.inputs])
