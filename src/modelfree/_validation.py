@@ -111,6 +111,18 @@ def non_finite_update(owner: str, step: int) -> ValueError:
     )
 
 
+def slew_clamp(u: float, last: float, step: float, lo: float, hi: float) -> tuple[float, float]:
+    """The real-time runner's output stage on a finite ``u``: ``(slewed, applied)``.
+
+    ``slewed`` is ``u`` kept within ``step`` of the last output ``last`` (a NaN ``step``
+    sets no slew limit), ``applied`` is ``slewed`` clamped to ``[lo, hi]``, both by
+    :func:`clip`. The Python engine's :class:`~modelfree.realtime.limiter.OutputLimiter`
+    calls it and the compiled cycle compiles it.
+    """
+    slewed = u if math.isnan(step) else clip(u, last - step, last + step)
+    return slewed, clip(slewed, lo, hi)
+
+
 def bounds(limits: Limits) -> tuple[float, float]:
     """``output_limits`` as floats for :func:`clip`: ``None`` becomes ``-inf`` / ``inf``."""
     lo, hi = limits

@@ -88,6 +88,12 @@ CASES = {
         "params": {"output_limits": (0.0, 60.0)},
     },
     "PID": {"controller": "pid", "plant": "piezo", "params": {"Kp": 0.1, "Ki": 40.0, "Kd": 0.0}},
+    # the virtual clock outruns the supervisor's visits: the cycle waits for them, 2.5 rings
+    "CFDL, ring shorter than the run": {
+        "controller": "cfdl",
+        "plant": "piezo",
+        "settings": {"memory_rows": 1000, "log_block": 250},
+    },
 }
 
 
@@ -106,7 +112,8 @@ def test_the_engines_log_the_same_run(case: dict, tmp_path: Path) -> None:
     assert c_backend.emulator.index == p_backend.emulator.index == 2500
     assert c_backend.emulator.u == p_backend.emulator.u == 0.0  # the safe output, held
     assert c_warned == p_warned
-    assert len(c_warned) == (1 if "settings" in case else 0)  # the first slewed output
+    slewed = "slew_rate" in case.get("settings", {})
+    assert len(c_warned) == (1 if slewed else 0)  # the first slewed output
     assert c_log.attrs["engine"] == "compiled" and p_log.attrs["engine"] == "python"
 
 
@@ -254,7 +261,7 @@ def test_a_log_writer_that_falls_behind_stops_the_run_and_loses_no_row(
         SINE,
         cycles=50_000,
         settings=settings,
-        clock=FakeClock(),
+        clock=MonotonicClock(),
         log=path,
     )
     frame = read_log(path)

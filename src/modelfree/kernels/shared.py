@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from numba.extending import register_jitable
 
-from modelfree._validation import all_finite, clip
+from modelfree._validation import all_finite, clip, slew_clamp
 from modelfree.controllers._ppd import update_ppd
 from modelfree.controllers.mfac import cfdl_law
 from modelfree.controllers.mfapc import (
@@ -27,6 +27,7 @@ __all__ = ["SHARED"]
 
 SHARED = (
     clip,
+    slew_clamp,
     all_finite,
     update_ppd,
     cfdl_law,

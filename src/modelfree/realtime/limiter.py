@@ -20,6 +20,7 @@ import math
 import warnings
 from typing import Any
 
+from modelfree._validation import bounds, slew_clamp
 from modelfree.realtime.settings import RunnerSettings
 from modelfree.realtime.shutdown import ControllerFaultError
 
@@ -46,6 +47,10 @@ class OutputLimiter:
 
     Attributes
     ----------
+    lo, hi : float
+        The clamp's bounds (``-inf``, ``inf`` where open).
+    step : float
+        The largest change of the output per period (NaN: no slew limit).
     last : float
         The last output applied (held over skipped cycles).
     counts : dict
@@ -53,8 +58,8 @@ class OutputLimiter:
     """
 
     def __init__(self, settings: RunnerSettings) -> None:
-        self.lo, self.hi = settings.output_limits
-        self.step = None if settings.slew_rate is None else settings.slew_rate * settings.period
+        self.lo, self.hi = bounds(settings.output_limits)
+        self.step = math.nan if settings.slew_rate is None else settings.slew_rate * settings.period
         self.last = settings.safe_output
         self.counts = {"clamped": 0, "slewed": 0}
 
@@ -72,20 +77,13 @@ class OutputLimiter:
             finite = False
         if not finite:
             raise ControllerFaultError(f"the controller output u={u!r} is not a finite number")
-        wanted = u
-        if self.step is not None:
-            u = min(max(u, self.last - self.step), self.last + self.step)
-            if u != wanted:
-                self._changed("slewed", wanted, u)
-        slewed = u
-        if self.hi is not None and u > self.hi:
-            u = self.hi
-        if self.lo is not None and u < self.lo:
-            u = self.lo
-        if u != slewed:
-            self._changed("clamped", slewed, u)
-        self.last = u
-        return u
+        slewed, applied = slew_clamp(u, self.last, self.step, self.lo, self.hi)
+        if slewed != u:
+            self._changed("slewed", u, slewed)
+        if applied != slewed:
+            self._changed("clamped", slewed, applied)
+        self.last = applied
+        return applied
 
     def _changed(self, how: str, wanted: float, applied: float) -> None:
         self.counts[how] += 1

@@ -455,14 +455,16 @@ class _Loop:
             if self.rows - self.logged >= block:
                 self._block_done()
 
-    def _block_done(self) -> None:
-        """Fold the block just completed into the statistics and hand it to the writer."""
+    def _block_done(self, running: bool = True) -> None:
+        """Fold the block just completed into the statistics and hand it to the writer
+        (waiting for it, while the cycles still run, if the next block would overwrite
+        rows not yet written)."""
         start, stop = self.logged, self.logged + self.settings.log_block
         self._fold(start, stop)
         if self.writer is not None:
             self.writer.schedule(self.buffers, start, stop)
-            if stop - self.writer.rows > self.ring - self.settings.log_block:
-                self.writer.drain()  # the next block would overwrite rows not yet written
+            if running and stop - self.writer.rows > self.ring - self.settings.log_block:
+                self.writer.drain()
         self.logged = stop
 
     def _fold(self, start: int, stop: int) -> None:

@@ -42,7 +42,6 @@ from typing import Any
 
 import numpy as np
 
-from modelfree._validation import bounds
 from modelfree.kernels import registry
 from modelfree.realtime.backends.daq import DAQBackend
 from modelfree.realtime.backends.sim import SimBackend
@@ -65,7 +64,7 @@ from modelfree.realtime.engine.daq import DAQTasks
 from modelfree.realtime.engine.plant import CyclePlant
 from modelfree.realtime.engine.sim import SimPlant
 from modelfree.realtime.engine.udp import UDPSession
-from modelfree.realtime.limiter import changed_message
+from modelfree.realtime.limiter import OutputLimiter, changed_message
 from modelfree.realtime.log import COLUMNS
 from modelfree.realtime.runner import _Loop
 from modelfree.realtime.shutdown import (
@@ -192,7 +191,7 @@ class CompiledLoop(_Loop):
             period = min(SERVICE_PERIOD, self.ring * self.settings.period / 8)
             while not self._done.wait(period):
                 self._service()
-            self._service()
+            self._take_blocks(running=False)  # the log waits for the safe output
         except BaseException:
             self.sync[SYNC.abort] = 1
             self._done.wait()
@@ -245,8 +244,7 @@ class CompiledLoop(_Loop):
 
     def _settings(self, kernel: registry.ControllerKernel) -> dict[str, float]:
         settings, clock = self.settings, self.clock
-        lo, hi = bounds(settings.output_limits)
-        slew = np.nan if settings.slew_rate is None else settings.slew_rate * settings.period
+        stage = OutputLimiter(settings)
         phi_at, n_phi = kernel.phi_span(self.controller._c)
         values = {
             "backend": self.plant.kind,
@@ -255,9 +253,9 @@ class CompiledLoop(_Loop):
             "cycles": self.cycles,
             "horizon": self.horizon,
             "max_misses": settings.max_consecutive_misses,
-            "lo": lo,
-            "hi": hi,
-            "slew": slew,
+            "lo": stage.lo,
+            "hi": stage.hi,
+            "slew": stage.step,
             "spin": clock.spin if isinstance(clock, MonotonicClock) else 0.0,
             "ring": self.ring,
             "inputs": self.inputs,
@@ -299,13 +297,21 @@ class CompiledLoop(_Loop):
     def _service(self) -> None:
         """Log the complete blocks, free their slots, supply inputs, warn of limited outputs."""
         self._keep_off_the_cycle()
-        self.rows = int(self.sync[SYNC.rows])
-        while self.rows - self.logged >= self.settings.log_block:
-            self._block_done()
+        self._take_blocks(running=True)
         if self.writer is not None:
             self.writer.drain()
         self.sync[SYNC.freed] = self.logged if self.writer is None else self.writer.rows
         self._supply()
+
+    def _take_blocks(self, running: bool) -> None:
+        """Fold the complete blocks and hand them to the writer; warn of limited outputs.
+
+        Once the cycle has stopped (``running`` false) nothing waits for the writer: the
+        shutdown sends the safe output first and writes the log after it.
+        """
+        self.rows = int(self.sync[SYNC.rows])
+        while self.rows - self.logged >= self.settings.log_block:
+            self._block_done(running)
         self._warn_limited()
 
     def _keep_off_the_cycle(self) -> None:

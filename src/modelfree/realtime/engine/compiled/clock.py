@@ -35,7 +35,7 @@ from modelfree.realtime.engine.compiled.state import (
     Z,
 )
 
-__all__ = ["monotonic", "next_sample_clock", "now", "sleep_until"]
+__all__ = ["monotonic", "next_sample_clock", "now", "pause", "sleep_until"]
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -68,6 +68,12 @@ def _sleep(fns, scratch, until: float) -> None:
     scratch[Z.wake_nsec] = int((until - whole) * 1e9)
     address = scratch.ctypes.data + 8 * Z.wake_sec
     ffi.clock_nanosleep(fns[F.clock_nanosleep], CLOCK_MONOTONIC, TIMER_ABSTIME, address, 0)
+
+
+@kernel
+def pause(fns, scratch, seconds: float) -> None:
+    """Sleep about ``seconds`` of real time, whatever the cycle's clock."""
+    _sleep(fns, scratch, monotonic(fns, scratch) + seconds)
 
 
 @kernel

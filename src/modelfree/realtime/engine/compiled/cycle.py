@@ -15,7 +15,7 @@ What it shares with the supervisor, all preallocated:
 - the rows, in ten column rings of ``ring`` rows (row k at ``k % ring``), published by
   ``sync[rows]``; the cycle never overwrites a row the supervisor has not logged
   (``sync[freed]``): if it would, it stops (``log_behind``) before the cycle touches
-  the plant;
+  the plant (on the virtual clock, which binds no deadline, it waits for the supervisor);
 - the reference y*(j) and the sim plant's noise sample for y(j), at ``j % inputs`` of
   two input rings the supervisor fills ahead (``sync[supplied]``; ``inputs_behind`` if
   the cycle catches up);
@@ -35,9 +35,10 @@ from numba import types
 
 from modelfree.kernels._cache import kernel, typed_kernel
 from modelfree.kernels.contract import PLANT, STEP
+from modelfree.kernels.shared import slew_clamp
 from modelfree.kernels.wrappers import chain
 from modelfree.realtime.engine.compiled import clock, daq, ffi, sim, udp
-from modelfree.realtime.engine.compiled.state import SIM, STOPS, SYNC, UDP, C
+from modelfree.realtime.engine.compiled.state import SIM, STOPS, SYNC, UDP, VIRTUAL, C
 from modelfree.realtime.telemetry import push
 
 __all__ = ["CYCLE", "limit", "run"]
@@ -76,31 +77,26 @@ CYCLE = types.int64(
 )
 """Signature of :func:`run`."""
 
+VIRTUAL_WAIT = 1e-3
+"""Real seconds a cycle on the virtual clock sleeps between looks at a full ring."""
+
 
 @kernel
 def limit(s, u: float) -> float:
     """The runner's output stage (:class:`~modelfree.realtime.limiter.OutputLimiter`) on a
-    finite ``u``: slew limit, then clamp, counting each change and keeping the first."""
-    wanted = u
-    step = s[C.slew]
-    if not math.isnan(step):
-        last = s[C.last_u]
-        u = min(max(u, last - step), last + step)
-        if u != wanted:
-            s[C.slewed] += 1.0
-            if s[C.slewed] == 1.0:
-                s[C.slew_wanted], s[C.slew_applied] = wanted, u
-    slewed = u
-    if u > s[C.hi]:
-        u = s[C.hi]
-    if u < s[C.lo]:
-        u = s[C.lo]
-    if u != slewed:
+    finite ``u``: slew limit, then clamp, counting each change and keeping the first
+    (stored before it is counted, so the supervisor never warns with a value unset)."""
+    slewed, applied = slew_clamp(u, s[C.last_u], s[C.slew], s[C.lo], s[C.hi])
+    if slewed != u:
+        if s[C.slewed] == 0.0:
+            s[C.slew_wanted], s[C.slew_applied] = u, slewed
+        s[C.slewed] += 1.0
+    if applied != slewed:
+        if s[C.clamped] == 0.0:
+            s[C.clamp_wanted], s[C.clamp_applied] = slewed, applied
         s[C.clamped] += 1.0
-        if s[C.clamped] == 1.0:
-            s[C.clamp_wanted], s[C.clamp_applied] = slewed, u
-    s[C.last_u] = u
-    return u
+    s[C.last_u] = applied
+    return applied
 
 
 @kernel
@@ -117,6 +113,45 @@ def _publish(s, sync, rows: int) -> None:
 
 
 @kernel
+def _asked_to_stop(s, sync, flag) -> int:
+    """``STOPS.requested`` (the signal kept) or ``STOPS.aborted`` if Python asked the cycle
+    to stop, else ``STOPS.completed``."""
+    signal = ffi.load_acquire(flag, 0)
+    if signal != 0:
+        s[C.signal] = signal
+        return STOPS.requested
+    if ffi.load_acquire(sync, SYNC.abort) != 0:
+        return STOPS.aborted
+    return STOPS.completed
+
+
+@kernel
+def _room(s, fns, scratch, sync, flag, rows_end: int, sample: int) -> int:
+    """Whether the row ring has room for every row before ``rows_end`` and the reference
+    ring holds ``sample``: ``STOPS.completed``, or why not.
+
+    On a real clock a ring the supervisor has not served in time stops the run. The
+    virtual clock binds no deadline, so there the cycle waits for the supervisor's next
+    visit instead (a stop request or an abort still ends the wait): a run on a
+    :class:`~modelfree.realtime.FakeClock` longer than its ring completes, as on the
+    Python engine.
+    """
+    while True:
+        if rows_end - ffi.load_acquire(sync, SYNC.freed) > s[C.ring]:
+            stop = STOPS.log_behind
+        elif sample >= ffi.load_acquire(sync, SYNC.supplied):
+            stop = STOPS.inputs_behind
+        else:
+            return STOPS.completed
+        if s[C.clock] != VIRTUAL:
+            return stop
+        asked = _asked_to_stop(s, sync, flag)
+        if asked != STOPS.completed:
+            return asked
+        clock.pause(fns, scratch, VIRTUAL_WAIT)
+
+
+@kernel
 def _hold(s, fns, handles, out, plant, q, noise, n: int) -> int:
     kind = s[C.backend]
     if kind == SIM:
@@ -128,14 +163,15 @@ def _hold(s, fns, handles, out, plant, q, noise, n: int) -> int:
 
 
 @kernel
-def _skip(s, fns, handles, sync, out, plant, q, noise, ref, cols, first: int, n: int) -> int:
-    """Hold the input over cycles ``first .. first + n - 1`` and record them as skipped."""
+def _skip(
+    s, fns, handles, scratch, sync, flag, out, plant, q, noise, ref, cols, first: int, n: int
+) -> int:
+    """Hold the input over cycles ``first`` to ``first + n - 1``, recorded as skipped."""
     k_col, t_col, r_col, y_col, u_col, late_col, comp_col, miss_col, seq_col, skip_col = cols
     ring, inputs, period = int(s[C.ring]), int(s[C.inputs]), s[C.period]
-    if first + n - ffi.load_acquire(sync, SYNC.freed) > ring:
-        return STOPS.log_behind
-    if first + n >= ffi.load_acquire(sync, SYNC.supplied):
-        return STOPS.inputs_behind
+    stop = _room(s, fns, scratch, sync, flag, first + n, first + n)
+    if stop != STOPS.completed:
+        return stop
     stop = _hold(s, fns, handles, out, plant, q, noise, n)
     if stop != STOPS.completed:
         return stop
@@ -218,21 +254,17 @@ def run(
     t0 = clock.now(s, fns, scratch)
     k = 0
     while k < cycles:
-        signal = ffi.load_acquire(flag, 0)
-        if signal != 0:
-            s[C.signal] = signal
-            return _stop(s, sync, STOPS.requested)
-        if ffi.load_acquire(sync, SYNC.abort) != 0:
-            return _stop(s, sync, STOPS.aborted)
+        stop = _asked_to_stop(s, sync, flag)
+        if stop != STOPS.completed:
+            return _stop(s, sync, stop)
         deadline = t0 + k * period
         stop = clock.sleep_until(s, fns, handles, scratch, deadline)
         if stop != STOPS.completed:
             return _stop(s, sync, stop)
         wake = clock.now(s, fns, scratch)
-        if k - ffi.load_acquire(sync, SYNC.freed) >= ring:
-            return _stop(s, sync, STOPS.log_behind)
-        if k + horizon >= ffi.load_acquire(sync, SYNC.supplied):
-            return _stop(s, sync, STOPS.inputs_behind)
+        stop = _room(s, fns, scratch, sync, flag, k + 1, k + horizon)
+        if stop != STOPS.completed:
+            return _stop(s, sync, stop)
         stop, got, y = _read(s, fns, handles, scratch, inbox)
         if stop != STOPS.completed:
             return _stop(s, sync, stop)
@@ -280,7 +312,9 @@ def run(
                 s,
                 fns,
                 handles,
+                scratch,
                 sync,
+                flag,
                 out,
                 plant,
                 q,
