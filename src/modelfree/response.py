@@ -16,6 +16,7 @@ import numpy as np
 from modelfree._validation import require_range
 
 __all__ = [
+    "ENGINES",
     "MAX_SAMPLES",
     "Channels",
     "Engine",
@@ -26,6 +27,10 @@ __all__ = [
     "reference_samples",
     "sample_count",
 ]
+
+ENGINES = ("auto", "compiled", "python")
+"""The engines a loop may be asked for: ``simulate``'s in a study, ``run_loop``'s, the
+CLI's ``--engine``; "auto" runs the compiled one wherever it can."""
 
 Channels = dict[str, Sequence[str]]
 Units = dict[str, str | Sequence[str]]

@@ -32,6 +32,7 @@ from modelfree.cli._options import Option, OptionTable, Resolved
 from modelfree.cli.scope import DEFAULT_PORT
 from modelfree.config import CONTROLLERS
 from modelfree.realtime.backends.daq import WATCHDOG_TIMEOUT
+from modelfree.response import ENGINES
 
 CANNOT_START = 3
 """Exit code when the plant cannot be opened: nothing was sent, no file written."""
@@ -114,7 +115,7 @@ OPTIONS = OptionTable(
         "compiled: the whole cycle in one numba loop, Python supervising; python: the cycle "
         "in the interpreter; auto: compiled wherever the controller and the plant allow (the "
         "run says which ran and why)",
-        choices=("auto", "compiled", "python"),
+        choices=ENGINES,
     ),
     Option("slew_rate", float, None, "largest |du/dt|, input units per second", shown="none"),
     Option("safe_output", float, 0.0, "output sent on every exit"),

@@ -43,12 +43,13 @@ SOURCES: tuple[Path, ...] = (
     _PACKAGE / "plants" / "piezo_model.py",
     _PACKAGE / "plants" / "helicopter_model.py",
     *sorted((_PACKAGE / "realtime" / "engine" / "compiled").glob("*.py")),
+    _PACKAGE / "realtime" / "backends" / "daq.py",
     _PACKAGE / "realtime" / "protocol.py",
     _PACKAGE / "realtime" / "telemetry.py",
 )
 """The files the kernels compile from: the kernels package, the shared formulas, and the
-real-time engine's compiled cycle with the protocol layout it reads and the telemetry
-``push`` it calls."""
+real-time engine's compiled cycle with the protocol layout it reads, the sample-clock
+count it shares with the DAQ backend and the telemetry ``push`` it calls."""
 
 
 def source_digest(paths: Sequence[Path]) -> str:

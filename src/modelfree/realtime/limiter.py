@@ -76,7 +76,7 @@ class OutputLimiter:
         except TypeError:
             finite = False
         if not finite:
-            raise ControllerFaultError(f"the controller output u={u!r} is not a finite number")
+            raise ControllerFaultError.not_finite(u)
         slewed, applied = slew_clamp(u, self.last, self.step, self.lo, self.hi)
         if slewed != u:
             self._changed("slewed", u, slewed)

@@ -388,7 +388,7 @@ class _Loop:
                 late = end > deadline + period
             else:
                 if not math.isfinite(y):
-                    raise BadMeasurementError(f"non-finite measurement y={y!r}")
+                    raise BadMeasurementError.of(y)
                 if k + horizon + 1 > base + len(ref):
                     ref, base = self.ref.at(k, horizon + 1)
                 j = k - base
@@ -396,9 +396,7 @@ class _Loop:
                 try:
                     u = step(y, target)
                 except Exception as error:
-                    raise ControllerFaultError(
-                        f"{type(controller).__name__}.step raised {type(error).__name__}: {error}"
-                    ) from error
+                    raise ControllerFaultError.raised(controller, error) from error
                 u = limit(u)
                 backend.write(u)
                 end = clock.now()
@@ -429,10 +427,7 @@ class _Loop:
         self.missed += 1
         self.longest = max(self.longest, consecutive)
         if consecutive >= max_misses:
-            raise OverrunError(
-                f"{consecutive} consecutive missed deadlines at {self.settings.rate:g} Hz "
-                f"(the last in cycle {k}, compute {1e6 * compute:.0f} us)"
-            )
+            raise OverrunError.after(consecutive, self.settings.rate, k, compute)
 
     def _skip(self, first: int, n: int) -> None:
         """Hold the input over cycles ``first .. first + n - 1`` and log them as skipped."""

@@ -61,13 +61,39 @@ __all__ = [
 class OverrunError(RuntimeError):
     """Too many consecutive missed deadlines."""
 
+    @classmethod
+    def after(cls, consecutive: int, rate: float, cycle: int, compute: float) -> OverrunError:
+        """The error of ``consecutive`` misses at ``rate`` Hz, the last in ``cycle`` after
+        ``compute`` seconds of work."""
+        return cls(
+            f"{consecutive} consecutive missed deadlines at {rate:g} Hz "
+            f"(the last in cycle {cycle}, compute {1e6 * compute:.0f} us)"
+        )
+
 
 class BadMeasurementError(RuntimeError):
     """The backend returned a NaN or infinite measurement."""
 
+    @classmethod
+    def of(cls, y: float) -> BadMeasurementError:
+        """The error of the measurement ``y``."""
+        return cls(f"non-finite measurement y={y!r}")
+
 
 class ControllerFaultError(RuntimeError):
     """The controller raised, or its output was not finite; nothing was sent for that cycle."""
+
+    @classmethod
+    def raised(cls, controller: Any, error: Exception) -> ControllerFaultError:
+        """The fault of a ``controller.step`` that raised ``error`` (kept as the cause)."""
+        fault = cls(f"{type(controller).__name__}.step raised {type(error).__name__}: {error}")
+        fault.__cause__ = error
+        return fault
+
+    @classmethod
+    def not_finite(cls, u: Any) -> ControllerFaultError:
+        """The fault of a controller output ``u`` that is not a finite number."""
+        return cls(f"the controller output u={u!r} is not a finite number")
 
 
 class RunInterruptedError(Exception):

@@ -37,13 +37,12 @@ from typing import Any
 import numpy as np
 
 from modelfree.config import parse_reference
+from modelfree.response import ENGINES
 from modelfree.simulation import Response, simulate
 from modelfree.studies.scoring import applies, score
 from modelfree.studies.spec import Scenario
 
 __all__ = ["ENGINES", "Run", "evaluate", "evaluate_many", "row_randomness"]
-
-ENGINES = ("auto", "compiled", "python")
 
 
 def row_randomness(seed: int, index: int) -> tuple[int, np.random.Generator]:

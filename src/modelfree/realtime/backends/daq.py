@@ -69,6 +69,13 @@ WATCHDOG_TIMEOUT = 0.1
 """Default watchdog timeout in seconds (a thousand periods at 10 kHz)."""
 
 
+def clocks_passed(elapsed: float, period: float) -> int:
+    """Sample clocks counted for a wait that returned ``elapsed`` seconds after the previous
+    one: ``max(1, floor(elapsed / period + 1/4))`` (:class:`SampleClock`; the compiled
+    cycle compiles the same function)."""
+    return max(1, int(elapsed / period + 0.25))
+
+
 class SampleClock:
     """Clock paced by a hardware-timed single-point AI task.
 
@@ -142,8 +149,7 @@ class SampleClock:
 
     def count_ticks(self, returned: float) -> int:
         """Advance by the clocks since the previous read, which returned at ``returned``."""
-        elapsed = returned - self._tick_wall
-        n = max(1, int(elapsed / self.period + 0.25))
+        n = clocks_passed(returned - self._tick_wall, self.period)
         self.ticks += n
         self.late_ticks += n - 1
         self._tick_wall = returned
@@ -327,11 +333,16 @@ class DAQBackend:
             self._ao_task.write(volts)
         except self.nidaqmx.errors.DaqError:
             if self._watchdog is not None and self._watchdog.expired:
-                raise PlantLostError(
-                    f"{self.device}'s watchdog expired (no write for {self.watchdog_timeout:g} s):"
-                    f" {self.channels.ao_channel} is at the safe output"
-                ) from None
+                raise self.watchdog_expired() from None
             raise
+
+    def watchdog_expired(self) -> PlantLostError:
+        """The error of a write the expired watchdog refused (the device holds the safe
+        output)."""
+        return PlantLostError(
+            f"{self.device}'s watchdog expired (no write for {self.watchdog_timeout:g} s): "
+            f"{self.channels.ao_channel} is at the safe output"
+        )
         if self._watchdog is not None:
             self._watchdog.pet()
 

@@ -263,7 +263,7 @@ class UDPBackend:
             try:
                 kind, got, token, values = protocol.decode(datagram)
             except ValueError as error:
-                raise PlantLostError(f"{self.url} speaks another protocol: {error}") from None
+                raise self.foreign(str(error)) from None
             if kind == protocol.ERROR:
                 self._refused(values)
             if got != seq % protocol.SEQ_MODULO or (kind != protocol.REPLY):
@@ -285,11 +285,18 @@ class UDPBackend:
         self._consecutive += 1
         self.seq = -1
         if self._consecutive >= self.lost_after:
-            raise PlantLostError(
-                f"plant server at {self.url} did not answer for {self._consecutive} consecutive "
-                f"cycles ({self._consecutive * self.period * 1e3:.3g} ms at "
-                f"{1.0 / self.period:g} Hz)"
-            )
+            raise self.unanswered(self._consecutive)
+
+    def unanswered(self, cycles: int) -> PlantLostError:
+        """The error of a server that left ``cycles`` consecutive cycles unanswered."""
+        return PlantLostError(
+            f"plant server at {self.url} did not answer for {cycles} consecutive "
+            f"cycles ({cycles * self.period * 1e3:.3g} ms at {1.0 / self.period:g} Hz)"
+        )
+
+    def foreign(self, detail: str) -> PlantLostError:
+        """The error of a datagram that is not this protocol's, ``detail`` saying why."""
+        return PlantLostError(f"{self.url} speaks another protocol: {detail}")
 
     def __repr__(self) -> str:
         return (

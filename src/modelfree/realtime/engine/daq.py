@@ -27,11 +27,19 @@ from typing import Any
 
 import numpy as np
 
-from modelfree.realtime.backends import PlantLostError
 from modelfree.realtime.backends.daq import DAQBackend, SampleClock
 from modelfree.realtime.backends.daqmx import daq_message
 from modelfree.realtime.engine.cfuncs import address
-from modelfree.realtime.engine.compiled.state import DAQ, DAQ_CALLS, SAMPLE_CLOCK, STOPS, C, F, H
+from modelfree.realtime.engine.compiled.state import (
+    CALL,
+    DAQ,
+    DAQ_CALLS,
+    SAMPLE_CLOCK,
+    STOPS,
+    C,
+    F,
+    H,
+)
 from modelfree.realtime.engine.plant import CyclePlant
 
 __all__ = [
@@ -43,10 +51,10 @@ __all__ = [
 ]
 
 DRIVER_FUNCTIONS = {
-    F.daq_read: "DAQmxReadAnalogScalarF64",
-    F.daq_write: "DAQmxWriteAnalogScalarF64",
-    F.daq_wait: "DAQmxWaitForNextSampleClock",
-    F.daq_watchdog: "DAQmxControlWatchdogTask",
+    F.daq_read: DAQ_CALLS[CALL.read],
+    F.daq_write: DAQ_CALLS[CALL.write],
+    F.daq_wait: DAQ_CALLS[CALL.wait],
+    F.daq_watchdog: DAQ_CALLS[CALL.watchdog],
 }
 """The driver functions the cycle calls, by their slot in the function table."""
 IO_TIMEOUT = 10.0
@@ -144,12 +152,8 @@ class DAQTasks(CyclePlant):
             return None
         backend, code, call = self.backend, int(s[C.error]), int(s[C.call])
         watchdog = backend.watchdog
-        if call == 1 and watchdog is not None and watchdog.expired:
-            return PlantLostError(
-                f"{backend.device}'s watchdog expired (no write for "
-                f"{backend.watchdog_timeout:g} s): {backend.channels.ao_channel} is at the "
-                "safe output"
-            )
+        if call == CALL.write and watchdog is not None and watchdog.expired:
+            return backend.watchdog_expired()
         message = f"{DAQ_CALLS[call]}: {self._error_info()}"
         return backend.nidaqmx.errors.DaqError(message, code)
 

@@ -29,12 +29,9 @@ from modelfree.realtime.backends.udp import UDPBackend
 from modelfree.realtime.engine.cfuncs import unavailable
 from modelfree.realtime.engine.daq import daq_unsupported
 from modelfree.realtime.timing import FakeClock, MonotonicClock
-from modelfree.response import Engine
+from modelfree.response import ENGINES, Engine
 
 __all__ = ["ENGINES", "choose_engine", "compiled_unsupported"]
-
-ENGINES = ("auto", "compiled", "python")
-"""The values of ``engine``."""
 
 
 def _backend_unsupported(controller: Any, backend: Any) -> str:

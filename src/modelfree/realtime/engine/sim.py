@@ -20,8 +20,7 @@ import numpy as np
 
 from modelfree.kernels import registry
 from modelfree.realtime.backends.sim import SimBackend
-from modelfree.realtime.emulator import NoInputToHoldError
-from modelfree.realtime.engine.compiled.state import SIM, STOPS, C
+from modelfree.realtime.engine.compiled.state import SIM, C
 from modelfree.realtime.engine.plant import CyclePlant
 
 __all__ = ["NOISE_CHUNK", "NoiseSupply", "SimPlant"]
@@ -84,12 +83,3 @@ class SimPlant(CyclePlant):
         if s[C.has_input]:
             emulator.u = float(s[C.last_u])
         self.backend.seq = int(s[C.seq])
-
-    def cause(self, status: int, s: np.ndarray, inbox: np.ndarray) -> BaseException | None:
-        """The exception the Python backend raises for this stop, if it is the backend's."""
-        if status == STOPS.no_input:
-            return NoInputToHoldError(
-                f"hold to cycle {int(s[C.value])} before any input since the reset: "
-                "no input to hold"
-            )
-        return None

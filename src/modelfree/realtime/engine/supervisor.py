@@ -47,6 +47,7 @@ from modelfree.realtime.backends.daq import DAQBackend
 from modelfree.realtime.backends.sim import SimBackend
 from modelfree.realtime.backends.udp import UDPBackend
 from modelfree.realtime.engine.cfuncs import libc_table
+from modelfree.realtime.engine.compiled import ffi
 from modelfree.realtime.engine.compiled import udp as codec
 from modelfree.realtime.engine.compiled.cycle import run as cycle
 from modelfree.realtime.engine.compiled.state import (
@@ -123,6 +124,7 @@ def _compile(compiled: registry.Core, plant_step: Any, c: np.ndarray) -> None:
     shared = (ints, ints, ints, np.zeros(1, dtype=np.int64), ints)
     rings = (floats, floats, floats, floats, octets, octets)
     cycle(*state, *shared, *rings, *columns, np.zeros((2, WIDTH)), ints[:1].copy())
+    ffi.release(ints, 0, ffi.acquire(ints, 0))  # the supervisor's own counter operations
 
 
 class CompiledLoop(_Loop):
@@ -193,7 +195,7 @@ class CompiledLoop(_Loop):
                 self._service()
             self._take_blocks(running=False)  # the log waits for the safe output
         except BaseException:
-            self.sync[SYNC.abort] = 1
+            ffi.release(self.sync, SYNC.abort, 1)
             self._done.wait()
             raise
         finally:
@@ -282,7 +284,7 @@ class CompiledLoop(_Loop):
     def _supply(self) -> None:
         """Put the reference (and noise) samples the cycle may need next into the input rings."""
         start = int(self.sync[SYNC.supplied])
-        stop = min(self.ref.total, int(self.sync[SYNC.rows]) + self.inputs)
+        stop = min(self.ref.total, ffi.acquire(self.sync, SYNC.rows) + self.inputs)
         j = start
         while j < stop:
             take = min(stop - j, self.ref.size, self.inputs - j % self.inputs)
@@ -292,7 +294,7 @@ class CompiledLoop(_Loop):
             j += take
         if self.plant.noise is not None:
             self.plant.noise.fill(self.noise, start, stop)
-        self.sync[SYNC.supplied] = stop
+        ffi.release(self.sync, SYNC.supplied, stop)
 
     def _service(self) -> None:
         """Log the complete blocks, free their slots, supply inputs, warn of limited outputs."""
@@ -300,7 +302,7 @@ class CompiledLoop(_Loop):
         self._take_blocks(running=True)
         if self.writer is not None:
             self.writer.drain()
-        self.sync[SYNC.freed] = self.logged if self.writer is None else self.writer.rows
+        ffi.release(self.sync, SYNC.freed, self.logged if self.writer is None else self.writer.rows)
         self._supply()
 
     def _take_blocks(self, running: bool) -> None:
@@ -309,7 +311,7 @@ class CompiledLoop(_Loop):
         Once the cycle has stopped (``running`` false) nothing waits for the writer: the
         shutdown sends the safe output first and writes the log after it.
         """
-        self.rows = int(self.sync[SYNC.rows])
+        self.rows = ffi.acquire(self.sync, SYNC.rows)
         while self.rows - self.logged >= self.settings.log_block:
             self._block_done(running)
         self._warn_limited()
@@ -358,12 +360,8 @@ class CompiledLoop(_Loop):
         try:
             u = controller.step(float(self.s[C.measured]), self.window.copy())
         except Exception as error:
-            fault = ControllerFaultError(
-                f"{type(controller).__name__}.step raised {type(error).__name__}: {error}"
-            )
-            fault.__cause__ = error
-            return fault
-        return ControllerFaultError(f"the controller output u={u!r} is not a finite number")
+            return ControllerFaultError.raised(controller, error)
+        return ControllerFaultError.not_finite(u)
 
     def _cause(self) -> BaseException | None:
         """The exception the Python engine would have raised for this stop (None: completed)."""
@@ -375,13 +373,11 @@ class CompiledLoop(_Loop):
         if status == stops.requested:
             return RunInterruptedError(int(s[C.signal]))
         if status == stops.overrun:
-            return OverrunError(
-                f"{int(s[C.consecutive])} consecutive missed deadlines at "
-                f"{self.settings.rate:g} Hz (the last in cycle {int(s[C.at])}, compute "
-                f"{1e6 * s[C.value]:.0f} us)"
+            return OverrunError.after(
+                int(s[C.consecutive]), self.settings.rate, int(s[C.at]), float(s[C.value])
             )
         if status == stops.bad_measurement:
-            return BadMeasurementError(f"non-finite measurement y={float(s[C.value])!r}")
+            return BadMeasurementError.of(float(s[C.value]))
         if status == stops.bad_output:
             return self._controller_fault()
         if status == stops.log_behind:

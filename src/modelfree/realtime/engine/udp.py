@@ -63,11 +63,7 @@ class UDPSession(CyclePlant):
         """The exception the Python backend raises for this stop, if it is the backend's."""
         backend = self.backend
         if status == STOPS.plant_lost:
-            silent = int(s[C.silent])
-            return PlantLostError(
-                f"plant server at {backend.url} did not answer for {silent} consecutive "
-                f"cycles ({silent * backend.period * 1e3:.3g} ms at {1.0 / backend.period:g} Hz)"
-            )
+            return backend.unanswered(int(s[C.silent]))
         if status == STOPS.os_error:
             code = int(s[C.error])
             return OSError(code, os.strerror(code))
@@ -77,9 +73,9 @@ class UDPSession(CyclePlant):
         try:
             kind, _, _, payload = protocol.decode(datagram)
         except ValueError as error:
-            return PlantLostError(f"{backend.url} speaks another protocol: {error}")
+            return backend.foreign(str(error))
         if kind != protocol.ERROR:
-            return PlantLostError(f"{backend.url} speaks another protocol: a REPLY without a value")
+            return backend.foreign("a REPLY without a value")
         try:
             backend._refused(payload)
         except (PlantLostError, RuntimeError) as error:

@@ -11,7 +11,7 @@ The rules are those of the Python engine's clocks (:mod:`modelfree.realtime.timi
 - sample clock (hardware-timed single point): ``sleep_until`` calls
   ``DAQmxWaitForNextSampleClock`` until the device time ``ticks * period`` is within
   half a period of the deadline; each wait counts the clocks since the previous one from
-  the wall time, ``max(1, floor(elapsed / period + 1/4))``, at least 2 when the driver
+  the wall time (:func:`~modelfree.realtime.backends.daq.clocks_passed`), at least 2 when the driver
   says the wait was late. ``now`` is the device time plus the wall time since the last
   wait returned. A cycle whose ``sleep_until`` had no clock to wait for (it woke late)
   waits for the next one before it reads (:func:`next_sample_clock`), so every sample
@@ -22,9 +22,13 @@ from __future__ import annotations
 
 import math
 
+from numba.extending import register_jitable
+
 from modelfree.kernels._cache import kernel
+from modelfree.realtime.backends.daq import clocks_passed
 from modelfree.realtime.engine.compiled import ffi
 from modelfree.realtime.engine.compiled.state import (
+    CALL,
     MONOTONIC,
     SAMPLE_CLOCK,
     STOPS,
@@ -36,6 +40,8 @@ from modelfree.realtime.engine.compiled.state import (
 )
 
 __all__ = ["monotonic", "next_sample_clock", "now", "pause", "sleep_until"]
+
+register_jitable(clocks_passed)
 
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
@@ -84,13 +90,12 @@ def next_sample_clock(s, fns, handles, scratch) -> int:
         fns[F.daq_wait], handles[H.ai], s[C.io_timeout], scratch.ctypes.data + 8 * Z.late
     )
     if code < 0:
-        s[C.error], s[C.call] = code, 2
+        s[C.error], s[C.call] = code, CALL.wait
         return STOPS.daq_error
     returned = monotonic(fns, scratch)
-    passed = max(1, int((returned - s[C.tick_wall]) / s[C.period] + 0.25))
-    if scratch[Z.late] & 0xFFFFFFFF:
+    passed = clocks_passed(returned - s[C.tick_wall], s[C.period])
+    if scratch[Z.late] & 0xFFFFFFFF:  # DAQmx says a clock passed before this wait began
         passed = max(passed, 2)
-        s[C.late_clocks] += 1
     s[C.ticks] += passed
     s[C.tick_wall] = returned
     s[C.waited] = 1.0

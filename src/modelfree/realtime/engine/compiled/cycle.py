@@ -326,5 +326,4 @@ def run(
             )
             if stop != STOPS.completed:
                 return _stop(s, sync, stop)
-    s[C.t0] = t0
     return _stop(s, sync, STOPS.completed)

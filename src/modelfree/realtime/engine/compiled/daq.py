@@ -20,14 +20,12 @@ from __future__ import annotations
 
 from modelfree.kernels._cache import kernel
 from modelfree.realtime.engine.compiled import clock, ffi
-from modelfree.realtime.engine.compiled.state import SAMPLE_CLOCK, STOPS, C, F, H, Z
+from modelfree.realtime.engine.compiled.state import CALL, SAMPLE_CLOCK, STOPS, C, F, H, Z
 
 __all__ = ["hold", "read", "write"]
 
 RESET_TIMER = 0
 """``DAQmx_Val_ResetTimer``, the action of ``DAQmxControlWatchdogTask`` that resets it."""
-READ, WRITE, WATCHDOG = 0, 1, 3
-"""Numbers of the calls in :data:`~.state.DAQ_CALLS` (2 is the sample-clock wait)."""
 
 
 @kernel
@@ -49,7 +47,7 @@ def read(s, fns, handles, scratch):
         fns[F.daq_read], handles[H.ai], s[C.io_timeout], scratch.ctypes.data + 8 * Z.value, 0
     )
     if code < 0:
-        return _failed(s, code, READ), 0.0
+        return _failed(s, code, CALL.read), 0.0
     volts = ffi.bits_to_float(scratch[Z.value])
     return STOPS.completed, volts * s[C.um_per_volt] + s[C.um_offset]
 
@@ -63,13 +61,13 @@ def write(s, fns, handles, scratch, u: float) -> int:
         volts = min(max(volts, s[C.ao_lo]), s[C.ao_hi])
     code = ffi.daqmx_write_scalar(fns[F.daq_write], handles[H.ao], 0, s[C.io_timeout], volts, 0)
     if code < 0:
-        return _failed(s, code, WRITE)
+        return _failed(s, code, CALL.write)
     if handles[H.watchdog] != 0:
         wall = clock.monotonic(fns, scratch)
         if wall - s[C.last_pet] >= s[C.pet_interval]:
             code = ffi.daqmx_control_watchdog(fns[F.daq_watchdog], handles[H.watchdog], RESET_TIMER)
             if code < 0:
-                return _failed(s, code, WATCHDOG)
+                return _failed(s, code, CALL.watchdog)
             s[C.last_pet] = wall
     return STOPS.completed
 

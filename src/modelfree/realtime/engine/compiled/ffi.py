@@ -11,7 +11,9 @@ Threads: the cycle (a worker thread) and its supervisor (Python) share counters 
 ``int64`` array. :func:`load_acquire` and :func:`store_release` are atomic with
 acquire / release ordering, so the rows a counter publishes are visible before the
 counter, and the compiler can neither hoist a load out of the loop nor reorder the
-stores around it.
+stores around it. The supervisor, in Python, reads and writes the counters through
+:func:`acquire` and :func:`release`, the same operations compiled, since a plain numpy
+store carries no ordering on a weakly ordered CPU (AArch64).
 """
 
 from __future__ import annotations
@@ -21,7 +23,10 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from modelfree.kernels._cache import kernel
+
 __all__ = [
+    "acquire",
     "bits_to_float",
     "clock_gettime",
     "clock_nanosleep",
@@ -33,6 +38,7 @@ __all__ = [
     "float_to_bits",
     "load_acquire",
     "recv",
+    "release",
     "sendto",
     "store_release",
 ]
@@ -168,3 +174,16 @@ def bits_to_float(typingctx, bits):
         return builder.bitcast(context.cast(builder, args[0], sig.args[0], _I64), ir.DoubleType())
 
     return _F64(bits), codegen
+
+
+@kernel
+def acquire(array, index: int) -> int:
+    """:func:`load_acquire` for Python callers: ``array[index]`` with acquire ordering."""
+    return load_acquire(array, index)
+
+
+@kernel
+def release(array, index: int, value: int) -> None:
+    """:func:`store_release` for Python callers: ``array[index] = value`` with release
+    ordering, after every store before it."""
+    store_release(array, index, value)

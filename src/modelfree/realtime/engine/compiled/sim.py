@@ -4,7 +4,8 @@ The plant is its registered compiled step (:data:`~modelfree.kernels.contract.PL
 ``step(q, u, z) -> y``) over its array ``q``, packed from the Python plant just reset.
 As :class:`~modelfree.realtime.emulator.EmulatedPlant`: ``index`` is the cycle of the
 latest measurement ``y``; ``write(u)`` steps once, ``hold(n)`` steps ``n`` times with
-the last input (refused before any input since the reset). The measurement noise of
+the last input (the cycle holds only after a write, so the emulator's refusal of a
+hold before any input cannot arise here). The measurement noise of
 y(j) is ``noise[j % len(noise)]``, a ring the supervisor fills ahead of the cycle.
 """
 
@@ -37,9 +38,6 @@ def write(s, plant, q, noise, u: float) -> None:
 @kernel
 def hold(s, plant, q, noise, n: int) -> int:
     """Step the plant ``n`` cycles with the last input; a stop code."""
-    if s[C.has_input] == 0.0:
-        s[C.value] = s[C.index] + n
-        return STOPS.no_input
     u = s[C.last_u]
     for _ in range(n):
         j = int(s[C.index]) + 1

@@ -21,6 +21,7 @@ from collections import namedtuple
 from modelfree._layout import Layout, field
 
 __all__ = [
+    "CALL",
     "DAQ",
     "DAQ_CALLS",
     "LAYOUT",
@@ -85,7 +86,6 @@ STOPS = _slots(
     "protocol",
     "os_error",
     "daq_error",
-    "no_input",
 )
 """Why the cycle returned: the last cycle ran, a stop was requested (``signal`` holds
 the flag), the supervisor aborted, too many missed deadlines (``value`` holds the
@@ -93,7 +93,7 @@ compute time, ``at`` the cycle), a non-finite measurement or controller output
 (``value``), the log or input ring fell behind, the plant server stopped answering or
 sent an ERROR or a datagram of another protocol (kept in the datagram buffer, its
 length in ``datagram``), a socket error (``error``: errno), a DAQmx error (``error``:
-its code, ``call``: which), a hold with no input to hold."""
+its code, ``call``: which)."""
 DAQ_CALLS = (
     "DAQmxReadAnalogScalarF64",
     "DAQmxWriteAnalogScalarF64",
@@ -101,6 +101,8 @@ DAQ_CALLS = (
     "DAQmxControlWatchdogTask",
 )
 """The DAQmx functions the cycle calls, by the number it stores in ``call``."""
+CALL = _slots("Calls", "read", "write", "wait", "watchdog")
+"""The numbers of :data:`DAQ_CALLS`, by name."""
 
 LAYOUT = Layout(
     "Cycle",
@@ -131,10 +133,8 @@ LAYOUT = Layout(
     field("pet_interval"),
     # clock state (the rest starts at zero)
     field("now", scratch=True),
-    field("t0", scratch=True),
     field("ticks", scratch=True),
     field("tick_wall", scratch=True),
-    field("late_clocks", scratch=True),
     field("waited", scratch=True),
     # the cycle's counts
     field("rows", scratch=True),
