@@ -80,10 +80,12 @@ from modelfree.realtime.timing import FakeClock, MonotonicClock, configure_proce
 
 __all__ = ["SERVICE_PERIOD", "CompiledLoop", "SupervisorBehindError", "cycle_plant"]
 
-SERVICE_PERIOD = 0.05
+SERVICE_PERIOD = 0.25
 """Longest time between the supervisor's visits to the rings, seconds (shorter for a ring
-of less than 0.4 s: an eighth of it). Each visit takes CPU time from whatever shares the
-supervisor's CPU, a plant server say, so it comes rarely."""
+of less than 2 s: an eighth of it). Each visit takes CPU time from whatever shares the
+supervisor's CPU, a plant server say: on two CPUs each visit delays the server's
+replies, which shows in a log as a burst of skipped cycles per visit, so it comes
+rarely. The log on disk lags the loop by at most this long."""
 
 
 def _cpu_of(thread: int) -> int | None:
@@ -158,6 +160,7 @@ class CompiledLoop(_Loop):
         self._worker: int | None = None  # the worker thread's id, once it runs
         self._cpus: set[int] = set()  # the CPUs this thread may run on
         self._avoided: int | None = None  # the CPU it keeps off
+        self._pinned = False  # the worker is pinned to its CPU: it never moves
 
     def _configure(self) -> None:
         """Nothing for the process: the worker thread takes the CPU and priority."""
@@ -213,7 +216,8 @@ class CompiledLoop(_Loop):
         try:
             self._worker = threading.get_native_id()
             signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
-            configure_process(self.settings.cpu, self.settings.priority)
+            applied = configure_process(self.settings.cpu, self.settings.priority)
+            self._pinned = any(what.startswith("affinity") for what in applied)
             self._started.set()
             self.status = cycle(*arrays)
         except BaseException as error:  # handed to the supervisor, which ends the run
@@ -317,7 +321,10 @@ class CompiledLoop(_Loop):
         self._warn_limited()
 
     def _keep_off_the_cycle(self) -> None:
-        """Run this thread on the CPUs other than the one the cycle is on, if there are any."""
+        """Run this thread on the CPUs other than the one the cycle is on, if there are any
+        (once for a pinned cycle; an unpinned one may move, so it is looked up each visit)."""
+        if self._pinned and self._avoided is not None:
+            return
         cpu = None if self._worker is None else _cpu_of(self._worker)
         others = self._cpus - {cpu}
         if cpu is None or cpu == self._avoided or not others:
