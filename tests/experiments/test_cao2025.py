@@ -18,6 +18,8 @@ from modelfree.experiments.cao2025.verdicts import claims as check_claims
 from modelfree.plants import PiezoStage
 from modelfree.simulation import Response
 
+from ._paper_text import CAO_TAN_2025, interval, number, table
+
 FREQUENCIES = ("10", "20", "50", "80")
 
 
@@ -56,29 +58,24 @@ def test_scenarios_are_the_papers() -> None:
 
 
 def test_paper_values_are_the_papers_tables() -> None:
-    table1 = cao2025.PAPER["table1"]
-    assert table1["MFAC"] == {
-        "overshoot_pct": 3.4,
-        "settling_time_s": 0.0184,
-        "steady_state_error_um": [-0.08, 0.07],
+    """PAPER against Tables 1-3 as printed in the paper's text."""
+    fields = ("overshoot_pct", "settling_time_s", "steady_state_error_um")
+    table1 = {row[0]: row[1:] for row in table(CAO_TAN_2025, "表 1 方波信号跟踪性能数值结果")}
+    assert set(table1) == set(cao2025.PAPER["table1"]) == {"MFAC", "MFAPC"}
+    for name, (overshoot, settling, steady) in table1.items():
+        printed = {fields[0]: number(overshoot), fields[1]: number(settling)}
+        assert cao2025.PAPER["table1"][name] == {**printed, fields[2]: interval(steady)}
+    captions = {
+        "MFAC": "表 2 MFAC 正弦波信号跟踪误差数值结果",
+        "MFAPC": "表 3 MFAPC 正弦波信号跟踪误差数值结果",
     }
-    assert table1["MFAPC"] == {
-        "overshoot_pct": 1.6,
-        "settling_time_s": 0.0014,
-        "steady_state_error_um": [-0.05, 0.05],
-    }
-    rows = {
-        ("MFAC", "10"): (4.787, 1.781, 14.922),
-        ("MFAC", "80"): (11.666, 7.206, 63.794),
-        ("MFAPC", "10"): (0.850, 0.222, 1.812),
-        ("MFAPC", "20"): (0.913, 0.363, 3.158),
-        ("MFAPC", "50"): (1.605, 0.848, 7.606),
-        ("MFAPC", "80"): (2.529, 1.348, 12.086),
-    }
-    sine = cao2025.PAPER["sine"]
-    assert {(c, f) for c in sine for f in sine[c]} == set(rows)
-    for (name, f), (me, rmse, rrmse) in rows.items():
-        assert sine[name][f] == {"ME_um": me, "RMSE_um": rmse, "RRMSE_pct": rrmse}
+    assert set(cao2025.PAPER["sine"]) == set(captions)
+    for name, caption in captions.items():
+        printed = {
+            f: {"ME_um": number(me), "RMSE_um": number(rmse), "RRMSE_pct": number(rrmse)}
+            for f, me, rmse, rrmse in table(CAO_TAN_2025, caption)
+        }
+        assert cao2025.PAPER["sine"][name] == printed
 
 
 def test_sine_figures_score_after_the_first_period() -> None:

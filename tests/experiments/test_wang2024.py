@@ -16,6 +16,8 @@ from modelfree.controllers.attitude import (
 )
 from modelfree.experiments import ExperimentResult, load, wang2024, write_results
 
+from ._paper_text import WANG_2024, number, table
+
 matplotlib.use("Agg")
 
 PARAMS = wang2024.PARAMS
@@ -79,33 +81,26 @@ def test_ppd_initial_values_are_the_one_step_sensitivities() -> None:
 
 
 def test_paper_values_are_the_papers_tables() -> None:
-    assert wang2024.PAPER == {
-        "table2": {
-            "ExpertPID": {
-                "elevation_overshoot_pct": 8.3,
-                "elevation_settling_s": 5.0,
-                "travel_overshoot_pct": 11.7,
-                "travel_settling_s": 17.0,
-            },
-            "LQR+PID": {
-                "elevation_overshoot_pct": 16.8,
-                "elevation_settling_s": 5.0,
-                "travel_overshoot_pct": 16.7,
-                "travel_settling_s": 12.0,
-            },
-            "MFAC": {
-                "elevation_overshoot_pct": 0.0,
-                "elevation_settling_s": 3.0,
-                "travel_overshoot_pct": 0.0,
-                "travel_settling_s": 7.0,
-            },
-        },
-        "table3": {
-            "ExpertPID": {"elevation_rmse": 0.0252, "travel_rmse": 0.0300, "pitch_rmse": 0.5998},
-            "LQR+PID": {"elevation_rmse": 0.0250, "travel_rmse": 0.0194, "pitch_rmse": 0.6000},
-            "MFAC": {"elevation_rmse": 0.0026, "travel_rmse": 0.0088, "pitch_rmse": 0.5999},
-        },
-    }
+    """PAPER against Tables 2 and 3 as printed in the paper's text (rows in its order)."""
+    schemes = ("ExpertPID", "LQR+PID", "MFAC")
+    table2_rows = (
+        "elevation_overshoot_pct",
+        "elevation_settling_s",
+        "travel_overshoot_pct",
+        "travel_settling_s",
+    )
+    table3_rows = ("elevation_rmse", "travel_rmse", "pitch_rmse")
+    for key, caption, fields in (
+        ("table2", "Table 2 Overshoot and settling time", table2_rows),
+        ("table3", "Table 3 The RMSE of three schemes", table3_rows),
+    ):
+        rows = table(WANG_2024, caption)
+        assert len(rows) == len(fields)
+        printed = {
+            scheme: {field: number(row[1 + i]) for field, row in zip(fields, rows, strict=True)}
+            for i, scheme in enumerate(schemes)
+        }
+        assert wang2024.PAPER[key] == printed
 
 
 def test_lqr_baseline_has_the_gains_of_eq30() -> None:
