@@ -163,6 +163,24 @@ def measurement(owner: str, name: str, value: Any, step: int) -> float:
     return number
 
 
+def plant_input(owner: str, value: Any, step: int, unit: str = "") -> float:
+    """Check a plant's input ``u`` is a finite real number (the plant's state untouched).
+
+    The message names the plant, the value and the step (and ``unit``, if given).
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}.step: u={value!r} at step {step} is not a real number") from None
+    if not math.isfinite(number):
+        unit = f" ({unit})" if unit else ""
+        raise ValueError(
+            f"{owner}.step: u={value!r} at step {step} is not finite{unit}; "
+            "plant state is unchanged"
+        )
+    return number
+
+
 def measurement_vector(
     owner: str, name: str, value: Any, sizes: tuple[int, ...], step: int, *, by_entry: bool = False
 ) -> np.ndarray:

@@ -88,7 +88,7 @@ def test_bad_input_rejected_state_unchanged(cls, bad):
     plant.reset()
     plant.step(0.2)
     before = (plant.k, plant.output)
-    with pytest.raises(ValueError, match=r"step: u=.* at k=1"):
+    with pytest.raises(ValueError, match=r"step: u=.* at step 1"):
         plant.step(bad)
     assert (plant.k, plant.output) == before
 

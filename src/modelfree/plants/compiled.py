@@ -35,14 +35,13 @@ allocate, no Python objects. This module does not import numba.
 from __future__ import annotations
 
 import inspect
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import make_dataclass
 from typing import Any
 
 import numpy as np
 
-from modelfree._validation import require_finite, require_range
+from modelfree._validation import plant_input, require_finite, require_range
 
 __all__ = ["KernelPlant", "first_state", "plant_kernel"]
 
@@ -169,14 +168,7 @@ class KernelPlant:
         ValueError
             If ``u`` is not a finite real number; the state is left untouched.
         """
-        try:
-            u = float(u)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"{type(self).__name__}.step: u={u!r} at step {self._k} is not a real number"
-            ) from None
-        if not math.isfinite(u):
-            raise ValueError(f"{type(self).__name__}.step: u={u!r} at step {self._k} is not finite")
+        u = plant_input(type(self).__name__, u, self._k)
         self.update(self._x, u, self._p)
         self._k += 1
         return self._measure()

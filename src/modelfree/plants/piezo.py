@@ -75,7 +75,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from modelfree._validation import clip, require_int, require_range
+from modelfree._validation import clip, plant_input, require_int, require_range
 from modelfree.plants.piezo_model import advance, bw_integrate, measure
 from modelfree.plants.piezo_params import PiezoParams
 
@@ -270,15 +270,7 @@ class PiezoStage:
         ValueError
             If ``u`` is not a finite real number; the state is left untouched.
         """
-        try:
-            u = float(u)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"PiezoStage.step: u={u!r} at step {self._k} is not a real number"
-            ) from None
-        if not math.isfinite(u):
-            raise ValueError(f"PiezoStage.step: u={u!r} at step {self._k} must be finite (V)")
-        u = clip(u, 0.0, self._params.voltage_max)
+        u = clip(plant_input("PiezoStage", u, self._k, "V"), 0.0, self._params.voltage_max)
         advance(self._state, u, *self._coef, len(self._params.creep_gains))
         self._k += 1
         buffer = self._buffer

@@ -22,7 +22,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from modelfree._validation import require_finite, require_range
+from modelfree._validation import plant_input, require_finite, require_range
 
 __all__ = ["HouCubic", "HouSwitched", "HouTimeVarying"]
 
@@ -58,19 +58,6 @@ def switched_next(y: float, y1: float, y2: float, u: float, u1: float, early: bo
     half = 0.5 * (y + y1)
     coupling = 0.7 * math.sin(half) * math.cos(half)
     return 2.5 * y * y1 / (1.0 + y * y + y1 * y1) + 1.2 * u + 1.4 * u1 + coupling
-
-
-def _input(owner: str, value: object, k: int) -> float:
-    """Return the input as a float, or raise one clear ``ValueError``."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{owner}.step: u={value!r} at k={k} is not a real number") from None
-    if not math.isfinite(number):
-        raise ValueError(
-            f"{owner}.step: u={value!r} at k={k} must be finite; plant state is unchanged"
-        )
-    return number
 
 
 class _TextbookPlant(ABC):
@@ -131,7 +118,7 @@ class _TextbookPlant(ABC):
         ValueError
             If ``u`` is NaN, infinite or not a number; the state is unchanged.
         """
-        u = _input(type(self).__name__, u, self._k)
+        u = plant_input(type(self).__name__, u, self._k)
         y_next = self._next(u)
         self._y = [y_next, *self._y[:2]]
         self._u = [u, self._u[0]]
