@@ -2,10 +2,11 @@
 
 ``python -m tests.realtime._scripted_server SCRIPT.json RECORD.json`` prints its port,
 answers one session by protocol v3 with the script's measurement ``y[seq]`` for each STEP
-and HOLD numbered ``seq`` (and none for the seqs in ``silent``; an ERROR, a NaN or a
-datagram of another protocol at the seqs the script names), then writes every datagram
-it received (hex) to RECORD.json when the session's CLOSE comes. Both engines talking to
-it see the same plant replies whatever they send, so their logs can be compared.
+and HOLD numbered ``seq`` (and none for the seqs in ``silent``; an ERROR, a NaN, a REPLY
+without a value or a datagram of another protocol at the seqs the script names), then
+writes every datagram it received (hex) to RECORD.json when the session's CLOSE comes.
+Both engines talking to it see the same plant replies whatever they send, so their logs
+can be compared.
 """
 
 import json
@@ -30,6 +31,8 @@ def reply(script: dict, kind: int, seq: int, values) -> bytes | None:
         return protocol.encode_error(seq, script["error_code"], script["error_message"], token)
     if seq == script.get("garbage_at"):
         return b"MF\x02" + bytes(20)
+    if seq == script.get("empty_at"):
+        return protocol.encode(protocol.REPLY, seq, [], token)
     y = float("nan") if seq == script.get("nan_at") else script["y"][seq]
     return protocol.encode(protocol.REPLY, seq, [y], token)
 

@@ -106,6 +106,7 @@ def test_both_engines_send_the_same_bytes_and_log_the_same_run(tmp_path: Path) -
             "plant server busy: udp://127.0.0.1",
         ),
         ({"garbage_at": 9}, "plant lost", "speaks another protocol: datagram has magic b'MF'"),
+        ({"empty_at": 31}, "plant lost", "speaks another protocol: a REPLY without a value"),
         ({"silent": list(range(200, 600))}, "plant lost", "did not answer for 5 consecutive"),
     ],
 )

@@ -272,6 +272,8 @@ class UDPBackend:
                 self.token = token
                 return values
             if token == self.token:
+                if not len(values):
+                    raise self.foreign("a REPLY without a value")
                 return values
 
     def _refused(self, payload: bytes) -> None:

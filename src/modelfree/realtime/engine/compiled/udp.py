@@ -142,7 +142,7 @@ def _receive(s, fns, handles, scratch, buffer, seq: int, timeout: float):
                 return STOPS.completed, False, 0.0
             continue
         valid, kind, got, token, n = decode_header(buffer, length)
-        if not valid or (kind == REPLY and got == seq & SEQ_MASK and n == 0):
+        if not valid:
             s[C.datagram] = length
             return STOPS.protocol, False, 0.0
         if kind == ERROR:
@@ -150,6 +150,9 @@ def _receive(s, fns, handles, scratch, buffer, seq: int, timeout: float):
             return STOPS.refused, False, 0.0
         if kind != REPLY or got != seq & SEQ_MASK or token != handles[H.token]:
             continue
+        if n == 0:  # the awaited reply, but without its measurement
+            s[C.datagram] = length
+            return STOPS.protocol, False, 0.0
         return STOPS.completed, True, ffi.bits_to_float(_get(buffer, SIZE, VALUE))
 
 
