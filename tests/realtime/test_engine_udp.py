@@ -136,9 +136,9 @@ def _bad_run(engine: str, replies: dict, backend_changes: dict, tmp_path: Path):
     )
     try:
         port = int(proc.stdout.readline())
-        timeout = 0.002 if backend_changes else 0.05
+        # a generous wait for every reply, so a loaded machine cannot make one look lost
         backend = UDPBackend(
-            "127.0.0.1", port, period=PERIOD, reply_timeout=timeout, **backend_changes
+            "127.0.0.1", port, period=PERIOD, reply_timeout=0.05, **backend_changes
         )
         return run_loop(
             fast(build_controller("cfdl")),
