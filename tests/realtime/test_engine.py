@@ -273,6 +273,45 @@ def test_a_log_writer_that_falls_behind_stops_the_run_and_loses_no_row(
     np.testing.assert_array_equal(frame["k"], np.arange(len(frame)))
 
 
+def test_a_supervisor_that_fails_ends_the_run_safely_with_every_row_logged(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The supervisor's own failure (here its second visit) stops the cycle, and the one
+    shutdown sends the safe output and logs every row the plant saw."""
+    from modelfree.realtime.engine.supervisor import CompiledLoop
+
+    visits = []
+    service = CompiledLoop._service
+
+    def failing(self) -> None:
+        visits.append(1)
+        if len(visits) == 2:
+            raise RuntimeError("the supervisor failed")
+        service(self)
+
+    monkeypatch.setattr(CompiledLoop, "_service", failing)
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    path = tmp_path / "failed.h5"
+    settings = RunnerSettings(rate=RATE, safe_output=1.5, log_block=250, memory_rows=1000)
+    with pytest.raises(RuntimeError, match="the supervisor failed") as raised:
+        run_loop(
+            fast(build_controller("cfdl")),
+            backend,
+            SINE,
+            cycles=50_000,
+            settings=settings,
+            clock=FakeClock(),
+            log=path,
+        )
+    result, frame = raised.value.run_result, read_log(path)
+    assert result.engine == "compiled" and result.exit_code == 1
+    assert "the supervisor failed" in result.message and frame.attrs["status"] == result.status
+    assert 1000 <= len(frame) == result.shutdown["plant_cycles"] == backend.emulator.index < 50_000
+    np.testing.assert_array_equal(frame["k"], np.arange(len(frame)))
+    assert result.shutdown["missing_rows"] == 0 and backend.emulator.u == 1.5
+    assert result.summary.cycles + result.summary.skipped == len(frame)
+
+
 @pytest.mark.parametrize(
     ("engine", "make", "clock", "chosen", "why"),
     [

@@ -200,6 +200,8 @@ class CompiledLoop(_Loop):
         except BaseException:
             ffi.release(self.sync, SYNC.abort, 1)
             self._done.wait()
+            with contextlib.suppress(Exception):  # the shutdown then logs one partial block
+                self._take_blocks(running=False)
             raise
         finally:
             worker.join()
