@@ -56,6 +56,16 @@ def sine(t: np.ndarray) -> np.ndarray:
     return 10.0 * np.sin(2.0 * np.pi * 80.0 * t - np.pi / 4.0) + 10.0
 
 
+class Ticks:
+    """A fake monotonic clock for the watchdog."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
 class Recorder:
     """A fake backend over an emulated plant that records writes and misbehaves on cue.
 

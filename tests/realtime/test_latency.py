@@ -31,7 +31,7 @@ from modelfree.realtime import PlantServer, RunnerSettings, UDPBackend, protocol
 from modelfree.realtime.latency import PROFILES, LatencyModel, Outbox
 from modelfree.realtime.server import BUSY_MESSAGE
 
-from ._plants import FirstOrder, sine
+from ._plants import FirstOrder, Ticks, sine
 
 CLIENT = ("127.0.0.1", 40000)
 STRANGER = ("127.0.0.1", 40001)
@@ -230,16 +230,6 @@ def test_each_session_starts_the_delays_of_its_seed_again() -> None:
             assert [out[seq][1] for seq in range(1, 11)] == seeded_outputs(10, seed)
     finally:
         server.close()
-
-
-class Ticks:
-    """A fake monotonic clock for the watchdog."""
-
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def test_the_watchdog_watches_requests_not_the_replies_waiting() -> None:

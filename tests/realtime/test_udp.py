@@ -16,7 +16,7 @@ from modelfree import CFDL
 from modelfree.realtime import PlantServer, RunnerSettings, UDPBackend, protocol, read_log, run_loop
 from modelfree.realtime.backends import PlantLostError
 
-from ._plants import FirstOrder, helper, replay, sine
+from ._plants import FirstOrder, Ticks, helper, replay, sine
 
 CLIENT = ("127.0.0.1", 40000)
 
@@ -217,16 +217,6 @@ def test_close_applies_the_safe_output_and_reports_the_cycles() -> None:
         open_session(server, client=("127.0.0.1", 40001))  # idle again: anyone may open
     finally:
         server.close()
-
-
-class Ticks:
-    """A fake monotonic clock for the watchdog."""
-
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def test_the_watchdog_applies_the_safe_output_after_silence() -> None:
