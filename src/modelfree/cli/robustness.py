@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
-from pathlib import Path
 from typing import Any
 
 from modelfree.cli._options import Option, OptionTable, Resolved
-from modelfree.cli.sweep import EXECUTION, RESUME, open_from_args
+from modelfree.cli.sweep import EXECUTION, RESUME, run_into_folder
 from modelfree.studies.robustness import RobustnessStudy
 
 _STUDY: dict[str, Any] = {
@@ -159,17 +157,4 @@ def run(args: argparse.Namespace) -> int:
         seed=options["seed"],
         plant=options["plant"],
     )
-    out = Path(options["out"])
-    with open_from_args(options) as executor:
-        run_robustness(
-            study,
-            executor,
-            progress=options["progress"],
-            engine=options["engine"],
-            out=out,
-            resume=options["resume"],
-            where=options.where("out"),
-        )
-    print((out / "summary.md").read_text(encoding="utf-8"))
-    print("wrote " + ", ".join(str(p) for p in robustness_files(out)), file=sys.stderr)
-    return 0
+    return run_into_folder(run_robustness, study, options, robustness_files)

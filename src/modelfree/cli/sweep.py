@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from modelfree.cli._options import Option, OptionTable, Resolved
 from modelfree.studies.backend import Executor, open_executor
@@ -90,10 +92,20 @@ def run(args: argparse.Namespace) -> int:
     from modelfree.studies.sweep import load_sweep, run_sweep, sweep_files
 
     options = OPTIONS.resolve(args)
-    study = load_sweep(args.study)
+    return run_into_folder(run_sweep, load_sweep(args.study), options, sweep_files)
+
+
+def run_into_folder(
+    run_study: Callable[..., Any],
+    study: Any,
+    options: Resolved,
+    files: Callable[[Path], list[Path]],
+) -> int:
+    """Run a study into ``--out`` on the executor the options ask for, then print its
+    ``summary.md`` and the files written (``files(out)``); the exit code."""
     out = Path(options["out"])
     with open_from_args(options) as executor:
-        run_sweep(
+        run_study(
             study,
             executor,
             progress=options["progress"],
@@ -103,5 +115,5 @@ def run(args: argparse.Namespace) -> int:
             where=options.where("out"),
         )
     print((out / "summary.md").read_text(encoding="utf-8"))
-    print("wrote " + ", ".join(str(p) for p in sweep_files(out)), file=sys.stderr)
+    print("wrote " + ", ".join(str(p) for p in files(out)), file=sys.stderr)
     return 0
