@@ -7,17 +7,23 @@ Runs, one after another, each for ``--duration`` seconds at ``--rate`` (5 s at 1
    system's C compiler) that only waits for its deadlines, by the runners' rules;
 2. ``modelfree run --engine compiled`` and ``--engine python`` on the in-process stage
    (``--plant sim:piezo``, Cao & Tan's MFAPC on the 80 Hz sine);
-3. the same two against ``modelfree serve-plant piezo`` over UDP (one server for both).
+3. the UDP floor: a plain C loop by the same rules exchanging datagrams of a STEP's size
+   with a plain C server that echoes them (``benchmarks/udp_floor.c``), pinned and
+   polling as the plant server is: what this machine's scheduling and loopback cost a
+   loop over UDP with nothing to compute and a server with nothing to do;
+4. ``modelfree run`` with either engine against ``modelfree serve-plant piezo`` over UDP
+   (one server for both).
 
 Each ``modelfree run`` is a subprocess started as a user starts it, its figures read from
-its log's timing summary. With ``--repeat N`` the five loops run N times, one round after
+its log's timing summary. With ``--repeat N`` the six loops run N times, one round after
 another, and the table gives the median of each figure (on a machine whose load changes
 from one 5 s run to the next, so that no loop gets only the quiet or only the busy
 moments). Then it checks the targets:
 
 - in-process: missed deadlines of the compiled engine <= 2 x the floor's + 20;
 - over UDP: the compiled engine's cycle cost (compute) p50 <= 10 us, and its skipped
-  cycles at most a third of the Python engine's.
+  cycles at most a third of the Python engine's. Beside each, the UDP floor's figure;
+  a UDP target that the floor itself misses is named as beyond this machine's floor.
 
 The server's watchdog and the runner's lost-plant timeout are set to 2 s, and no run
 aborts on missed deadlines, so that a stall of a loaded machine ends no run.
@@ -26,7 +32,8 @@ Not a test: the figures depend on the machine and its load (printed at the start
 the end). Rerun it on a quiet machine, with a CPU for the loop (``--cpu``) and one for
 the server (``--server-cpu``, ``--busy-poll``) if the machine has them. On a virtual
 machine a sleeping server costs the loop's ``sendto`` its wake-up (about 10 us on the
-one this was written on); ``--busy-poll`` shows the cost without it.
+one this was written on, the C loop's as much as modelfree's); ``--busy-poll`` shows
+the cost without it.
 
 Usage::
 
@@ -47,9 +54,10 @@ from pathlib import Path
 
 import numpy as np
 
-from modelfree.realtime import read_log
+from modelfree.realtime import protocol, read_log
 
 FLOOR_SOURCE = Path(__file__).with_name("floor.c")
+UDP_FLOOR_SOURCE = Path(__file__).with_name("udp_floor.c")
 RUN = [sys.executable, "-m", "modelfree.cli", "run", "--controller", "mfapc"]
 FIGURES = ("missed", "skipped", "unanswered", "p99", "c50")
 PATIENCE = 2.0
@@ -57,21 +65,25 @@ PATIENCE = 2.0
 the loaded machine ends no run (neither figure counts in the table)."""
 
 
-def floor(folder: Path, rate: float, duration: float, cpu: int | None) -> dict:
-    """Build and run the C busy-spin loop; its figures."""
+def build(folder: Path, source: Path) -> Path:
+    """Compile a benchmark's C program with the system's C compiler; its path."""
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
-        raise SystemExit("benchmarks/engine.py needs a C compiler (cc or gcc) for the floor")
-    program = folder / "floor"
-    subprocess.run([compiler, "-O2", "-o", str(program), str(FLOOR_SOURCE)], check=True)
-    pinned = [] if cpu is None else ["taskset", "-c", str(cpu)]
-    out = subprocess.run(
-        [*pinned, str(program), f"{rate:g}", f"{duration:g}"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
-    values = dict(pair.split("=") for pair in out.split())
+        raise SystemExit("benchmarks/engine.py needs a C compiler (cc or gcc) for the floors")
+    program = folder / source.stem
+    subprocess.run([compiler, "-O2", "-o", str(program), str(source)], check=True)
+    return program
+
+
+def pinned(cpu: int | None) -> list[str]:
+    return [] if cpu is None else ["taskset", "-c", str(cpu)]
+
+
+def floor(folder: Path, args: argparse.Namespace) -> dict:
+    """Build and run the C busy-spin loop; its figures."""
+    program = build(folder, FLOOR_SOURCE)
+    command = [*pinned(args.cpu), str(program), f"{args.rate:g}", f"{args.duration:g}"]
+    values = _pairs(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
     return {
         "loop": "plain C busy-spin loop (the floor)",
         "missed": int(values["missed"]),
@@ -80,6 +92,36 @@ def floor(folder: Path, rate: float, duration: float, cpu: int | None) -> dict:
         "p99": float(values["lateness_p99"]),
         "c50": float("nan"),
     }
+
+
+def udp_floor(folder: Path, args: argparse.Namespace) -> dict:
+    """Build and run the C loop against the C echo server, pinned and polling as the plant
+    server is; its figures."""
+    program = build(folder, UDP_FLOOR_SOURCE)
+    size = str(protocol.HEADER.size + 8)  # a STEP carrying one value
+    mode = ["busy"] if args.busy_poll else []
+    server = [*pinned(args.server_cpu), str(program), "serve", size, *mode]
+    proc = subprocess.Popen(server, stdout=subprocess.PIPE, text=True)
+    try:
+        port = _pairs(proc.stdout.readline())["port"]
+        loop = [*pinned(args.cpu), str(program), "loop", f"{args.rate:g}", f"{args.duration:g}"]
+        out = subprocess.run([*loop, port, size], check=True, capture_output=True, text=True)
+    finally:
+        proc.kill()
+        proc.wait()
+    values = _pairs(out.stdout)
+    return {
+        "loop": "plain C loop, plain C echo server over UDP (the UDP floor)",
+        "missed": int(values["missed"]),
+        "skipped": int(values["skipped"]),
+        "unanswered": int(values["unanswered"]),
+        "p99": float(values["lateness_p99"]),
+        "c50": float(values["cost_p50"]),
+    }
+
+
+def _pairs(line: str) -> dict[str, str]:
+    return dict(pair.split("=") for pair in line.split())
 
 
 def run(label: str, plant: str, engine: str, folder: Path, args: argparse.Namespace) -> dict:
@@ -133,32 +175,54 @@ def serve(args: argparse.Namespace) -> tuple[subprocess.Popen, int]:
 
 
 def targets(rows: dict) -> list[tuple[str, bool]]:
-    """Each target, stated with its figures, and whether it is met."""
+    """Each target, stated with its figures (and, over UDP, the UDP floor's), and whether
+    it is met."""
     floor_missed = rows["floor"]["missed"]
     sim = rows["compiled sim"]["missed"]
-    cost = rows["compiled udp"]["c50"]
+    cost, floor_cost = rows["compiled udp"]["c50"], rows["udp floor"]["c50"]
     skipped, python_skipped = rows["compiled udp"]["skipped"], rows["python udp"]["skipped"]
+    floor_skipped = rows["udp floor"]["skipped"]
     return [
         (
             f"in-process: compiled missed {sim:.0f} <= 2 x floor {floor_missed:.0f} + 20 "
             f"= {2 * floor_missed + 20:.0f}",
             sim <= 2 * floor_missed + 20,
         ),
-        (f"UDP: compiled cycle cost p50 {cost:.1f} us <= 10 us", cost <= 10.0),
+        (
+            f"UDP: compiled cycle cost p50 {cost:.1f} us <= 10 us "
+            f"(the UDP floor's: {floor_cost:.1f} us)",
+            cost <= 10.0,
+        ),
         (
             f"UDP: compiled skipped {skipped:.0f} <= Python skipped {python_skipped:.0f} / 3 "
-            f"= {python_skipped / 3:.0f}",
+            f"= {python_skipped / 3:.0f} (the UDP floor's: {floor_skipped:.0f})",
             skipped <= python_skipped / 3,
         ),
     ]
 
 
+def beyond_the_floor(rows: dict) -> list[str]:
+    """The UDP targets that the UDP floor itself misses on this machine, in words."""
+    floor_row, python_skipped = rows["udp floor"], rows["python udp"]["skipped"]
+    notes = []
+    if floor_row["c50"] > 10.0:
+        notes.append(f"the UDP floor's cycle cost p50 ({floor_row['c50']:.1f} us) is over 10 us")
+    if floor_row["skipped"] > python_skipped / 3:
+        notes.append(
+            f"the UDP floor skips {floor_row['skipped']:.0f} cycles, more than a third of the "
+            f"Python engine's ({python_skipped / 3:.0f})"
+        )
+    return notes
+
+
 def round_of_runs(folder: Path, args: argparse.Namespace) -> dict[str, dict]:
-    """The five loops once: the floor, then each engine in-process and over UDP."""
-    rows = {"floor": floor(folder, args.rate, args.duration, args.cpu)}
+    """The six loops once: the floor, each engine in-process, the UDP floor, each engine
+    over UDP."""
+    rows = {"floor": floor(folder, args)}
     for engine in ("compiled", "python"):
         label = f"modelfree run --engine {engine}, in-process sim:piezo"
         rows[f"{engine} sim"] = run(label, "sim:piezo", engine, folder, args)
+    rows["udp floor"] = udp_floor(folder, args)
     proc, port = serve(args)
     try:
         for engine in ("compiled", "python"):
@@ -214,6 +278,8 @@ def main() -> None:
     print()
     for text, met in targets(rows):
         print(f"{'met   ' if met else 'MISSED'} {text}")
+    for note in beyond_the_floor(rows):
+        print(f"beyond this machine's floor: {note}")
 
 
 def _figure(value: float, spec: str) -> str:

@@ -1,0 +1,171 @@
+/* The machine's floor over UDP: a plain C loop exchanging datagrams with a plain C server.
+ *
+ *     udp_floor serve SIZE [busy]
+ *     udp_floor loop RATE_HZ SECONDS PORT SIZE
+ *
+ * serve binds a free UDP port on 127.0.0.1, prints "port=N" and answers every datagram
+ * with the same bytes, sleeping in recv or, with "busy", spinning on a non-blocking
+ * socket. It does no work, so what the loop measures is the machine: scheduling, waking
+ * the server, the loopback stack.
+ *
+ * loop keeps the rules of modelfree's runners against a plant server, with nothing to
+ * compute: absolute deadlines t0 + k / RATE (time zero at the end of cycle 0); spin to
+ * the deadline; wait up to 0.75 period (the UDP backend's default reply budget) for the
+ * reply numbered as expected, discarding any other; send the next request, numbered one
+ * on. A cycle whose reply did not come in time is unanswered, and skipped. A cycle is
+ * missed when it ends after the next deadline; after a miss (or an unanswered wait that
+ * ran past it) the cycles whose deadlines passed are skipped, and one request numbered
+ * past them stands for the backend's HOLD. Datagrams are SIZE bytes (modelfree's STEP),
+ * the first 8 the number. Prints one line of key=value pairs (times in us).
+ */
+#include <arpa/inet.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#define LARGEST 65536
+
+static double now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int ascending(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static double percentile(double *values, long n, double q) {
+    if (n == 0) return 0.0;
+    qsort(values, (size_t)n, sizeof(double), ascending);
+    double rank = q / 100.0 * (double)(n - 1);
+    long low = (long)rank;
+    long high = low + 1 < n ? low + 1 : low;
+    return values[low] + (rank - (double)low) * (values[high] - values[low]);
+}
+
+static struct sockaddr_in loopback(int port) {
+    struct sockaddr_in address;
+    memset(&address, 0, sizeof address);
+    address.sin_family = AF_INET;
+    address.sin_port = htons((uint16_t)port);
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    return address;
+}
+
+static int serve(long size, int busy) {
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    struct sockaddr_in address = loopback(0);
+    socklen_t length = sizeof address;
+    if (fd < 0 || bind(fd, (struct sockaddr *)&address, sizeof address) != 0 ||
+        getsockname(fd, (struct sockaddr *)&address, &length) != 0) {
+        perror("udp_floor serve");
+        return 1;
+    }
+    if (busy) fcntl(fd, F_SETFL, O_NONBLOCK);
+    printf("port=%d\n", ntohs(address.sin_port));
+    fflush(stdout);
+    char buffer[LARGEST];
+    for (;;) {
+        struct sockaddr_in client;
+        socklen_t client_length = sizeof client;
+        ssize_t got = recvfrom(fd, buffer, sizeof buffer, 0, (struct sockaddr *)&client,
+                               &client_length);
+        if (got < 0) {
+            if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) continue;
+            perror("udp_floor serve");
+            return 1;
+        }
+        if (got >= size) sendto(fd, buffer, (size_t)got, 0, (struct sockaddr *)&client,
+                                client_length);
+    }
+}
+
+static void request(int fd, char *out, long size, uint64_t number) {
+    memcpy(out, &number, sizeof number);
+    while (send(fd, out, (size_t)size, 0) < 0 && errno == EINTR) {
+    }
+}
+
+/* Spin up to `budget` s for the reply numbered `expected`: 1 if it came. */
+static int reply(int fd, char *in, uint64_t expected, double budget) {
+    double end = now() + budget;
+    for (;;) {
+        ssize_t got = recv(fd, in, LARGEST, 0);
+        if (got >= (ssize_t)sizeof expected) {
+            uint64_t number;
+            memcpy(&number, in, sizeof number);
+            if (number == expected) return 1;
+        } else if (now() >= end) {
+            return 0;
+        }
+    }
+}
+
+static int loop(double rate, double seconds, int port, long size) {
+    double period = 1.0 / rate;
+    long cycles = (long)(rate * seconds + 0.5);
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    struct sockaddr_in address = loopback(port);
+    if (fd < 0 || connect(fd, (struct sockaddr *)&address, sizeof address) != 0) {
+        perror("udp_floor loop");
+        return 1;
+    }
+    fcntl(fd, F_SETFL, O_NONBLOCK);
+    char *out = calloc((size_t)size, 1), *in = malloc(LARGEST);
+    double *lateness = malloc(sizeof(double) * (size_t)cycles);
+    double *cost = malloc(sizeof(double) * (size_t)cycles);
+    long executed = 0, missed = 0, skipped = 0, unanswered = 0, k = 0;
+    uint64_t expected = 0;
+    double t0 = now();
+    while (k < cycles) {
+        double deadline = t0 + (double)k * period, wake, end;
+        while ((wake = now()) < deadline) {
+        }
+        int late;
+        long first;
+        if (k > 0 && !reply(fd, in, expected, 0.75 * period)) {
+            unanswered++;
+            first = k;
+            end = now();
+            late = end > deadline + period;
+        } else {
+            request(fd, out, size, ++expected);
+            end = now();
+            late = k > 0 && end > deadline + period;
+            if (k == 0) t0 = end;
+            lateness[executed] = wake - deadline;
+            cost[executed++] = end - wake;
+            missed += late;
+            first = k + 1;
+        }
+        k = late ? (long)((end - t0) / period) + 1 : k + 1;
+        if (k > cycles) k = cycles;
+        if (k > first) {
+            skipped += k - first;
+            expected += (uint64_t)(k - first);
+            request(fd, out, size, expected);
+        }
+    }
+    printf("cycles=%ld missed=%ld skipped=%ld unanswered=%ld lateness_p99=%.2f cost_p50=%.2f\n",
+           executed, missed, skipped, unanswered, 1e6 * percentile(lateness, executed, 99.0),
+           1e6 * percentile(cost, executed, 50.0));
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc >= 3 && strcmp(argv[1], "serve") == 0)
+        return serve(atol(argv[2]), argc > 3 && strcmp(argv[3], "busy") == 0);
+    if (argc == 6 && strcmp(argv[1], "loop") == 0)
+        return loop(atof(argv[2]), atof(argv[3]), atoi(argv[4]), atol(argv[5]));
+    fprintf(stderr, "usage: udp_floor serve SIZE [busy] | udp_floor loop RATE_HZ SECONDS PORT SIZE\n");
+    return 2;
+}
