@@ -104,8 +104,10 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def interrupt(argv: list[str], table: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
-    """Run ``modelfree *argv``; send it SIGINT once ``table`` holds a row; wait for it."""
+def interrupt(
+    argv: list[str], table: Path, timeout: float = 120.0, signum: int = signal.SIGINT
+) -> subprocess.CompletedProcess:
+    """Run ``modelfree *argv``; send it ``signum`` once ``table`` holds a row; wait for it."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "modelfree.cli", *argv],
         stdout=subprocess.PIPE,
@@ -116,7 +118,7 @@ def interrupt(argv: list[str], table: Path, timeout: float = 120.0) -> subproces
     deadline = time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:
         if table.exists() and len(table.read_text(encoding="utf-8").splitlines()) > 1:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signum)
             break
         time.sleep(0.02)
     out, err = proc.communicate(timeout=timeout)
@@ -136,7 +138,7 @@ def streamed_file(tmp_path: Path) -> Path:
 
 @pytest.fixture
 def interrupted():
-    """:func:`interrupt`: run a ``modelfree`` command and SIGINT it once its table has a row."""
+    """:func:`interrupt`: run a ``modelfree`` command and signal it once its table has a row."""
     return interrupt
 
 

@@ -3,7 +3,8 @@
 Each subcommand lives in its own module with a ``register(subparsers)`` function
 that adds its parser and sets ``func``. User errors (bad arguments, bad files,
 bad parameter values) print one line on stderr and exit with code 2; no
-traceback.
+traceback. Ctrl-C, SIGTERM and SIGHUP stop any command alike (:mod:`modelfree._interrupt`):
+one line, and 128 plus the signal's number.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
+from modelfree._interrupt import Terminated, exit_code, terminate_as_interrupt
 from modelfree.cli import (
     bench,
     daq,
@@ -111,13 +113,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     format_warning = warnings.formatwarning
     warnings.formatwarning = _one_line_warning(args.command)
     try:
-        return int(args.func(args) or 0)
+        with terminate_as_interrupt():
+            return int(args.func(args) or 0)
     except (CLIError, *USER_ERRORS) as error:
         print(f"modelfree {args.command}: error: {user_message(error)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"modelfree {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:
+        by = f" by {interrupt}" if isinstance(interrupt, Terminated) else ""
+        print(f"modelfree {args.command}: interrupted{by}", file=sys.stderr)
+        return exit_code(interrupt)
     finally:
         warnings.formatwarning = format_warning
 

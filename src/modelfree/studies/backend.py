@@ -15,8 +15,10 @@ held (e.g. ``tqdm.update``).
 If the wait is interrupted (``KeyboardInterrupt``) or a chunk fails, the chunks not
 yet finished are cancelled and the local worker processes stopped before the
 exception propagates, so an interrupted study ends at once with what finished
-recorded. Local workers ignore SIGINT: a Ctrl-C in the terminal reaches the whole
-process group, and only the parent decides what to do with it.
+recorded. Local workers ignore SIGINT and SIGHUP: a Ctrl-C in the terminal, or the
+terminal closing, reaches the whole process group, and only the parent decides what
+to do with it. SIGTERM takes its default action in a worker, whatever handler the
+parent had when it forked it: the parent stops its workers with SIGTERM.
 
 :func:`open_executor` picks one: a Dask cluster given a scheduler address
 (:mod:`modelfree.studies.dask_backend`, needs ``pip install 'modelfree[dask]'``),
@@ -99,9 +101,13 @@ def finished(
         progress(size)
 
 
-def _ignore_sigint() -> None:
-    """Worker initializer: SIGINT is the parent's to handle (see the module docstring)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def _worker_signals() -> None:
+    """Worker initializer: SIGINT and SIGHUP are the parent's to handle, SIGTERM ends the
+    worker (see the module docstring)."""
+    for name in ("SIGINT", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 class LocalExecutor:
@@ -139,7 +145,7 @@ class LocalExecutor:
                 results += done
             return results
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_worker_signals)
         futures = [self._pool.submit(fn, chunk) for chunk in chunks]
         try:
             _report(futures, chunks, progress, on_chunk)
