@@ -408,3 +408,65 @@ def test_the_cycles_clock_is_perf_counters() -> None:
 def test_a_constant_controller_has_no_compiled_cycle() -> None:
     choice = choose_engine("auto", Constant(), SimBackend(build_plant("piezo"), seed=0))
     assert choice == "python" and "Constant is a Python object" in choice.reason
+
+
+def test_a_cycle_that_raises_in_its_thread_ends_the_run_through_the_shutdown(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An exception in the worker thread (here the cycle itself, once compiled) reaches the
+    supervisor, which ends the run as the Python engine ends a bug: safe output, the log
+    closed with status "error", the exception raised with the run's result."""
+    from modelfree.realtime.engine import supervisor
+
+    compiled_cycle, calls = supervisor.cycle, []
+
+    def broken(*arrays):
+        calls.append(1)
+        if len(calls) > 1:  # the first call only compiles
+            raise RuntimeError("the cycle broke")
+        return compiled_cycle(*arrays)
+
+    monkeypatch.setattr(supervisor, "cycle", broken)
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    path = tmp_path / "broken.h5"
+    settings = RunnerSettings(rate=RATE, safe_output=2.5)
+    with pytest.raises(RuntimeError, match="the cycle broke") as raised:
+        run_loop(
+            fast(build_controller("cfdl")),
+            backend,
+            SINE,
+            cycles=100,
+            settings=settings,
+            clock=FakeClock(),
+            log=path,
+        )
+    result, frame = raised.value.run_result, read_log(path)
+    assert result.engine == "compiled" and (result.status, result.exit_code) == ("error", 1)
+    assert frame.attrs["status"] == "error" and "the cycle broke" in frame.attrs["message"]
+    assert len(frame) == 0 and backend.emulator.u == 2.5
+
+
+def test_a_cycle_that_fails_to_compile_opens_nothing_and_writes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Compiling comes before the plant is opened: its failure raises as it is, with no
+    plant touched and no log created (as a plant that cannot be opened)."""
+    from modelfree.realtime.engine import supervisor
+
+    def uncompilable(*_):
+        raise TypeError("no cycle for these kernels")
+
+    monkeypatch.setattr(supervisor, "_compile", uncompilable)
+    backend = SimBackend(build_plant("piezo"), seed=0)
+    path = tmp_path / "never.h5"
+    with pytest.raises(TypeError, match="no cycle for these kernels"):
+        run_loop(
+            fast(build_controller("cfdl")),
+            backend,
+            SINE,
+            cycles=100,
+            settings=RunnerSettings(rate=RATE),
+            clock=FakeClock(),
+            log=path,
+        )
+    assert not path.exists() and backend.seq == -1  # open() sets it to 0
