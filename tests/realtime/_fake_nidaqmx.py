@@ -13,7 +13,9 @@ A :class:`FakeDevice` scripts one device as the real driver behaves:
 - ``watchdog``: the step where it refuses a watchdog timer for an analog output
   ("create", "configure", "start"), or "accept".
 - ``read_seconds`` / ``write_seconds``: durations each on-demand call busy-waits for
-  (cycled), a scripted bus round trip.
+  (cycled), a scripted bus round trip. An on-demand read returns
+  ``volts + volts_per_read * reads`` (``reads``: the task's reads before it, through
+  this package or the C driver alike), so both engines get the same readings.
 - A hardware-timed single-point read returns the sample of the next sample clock of a
   clock started with the task (at once if a clock passed since the last read); its
   value is ``volts + volts_per_tick * tick``, so a test can tell which clock it was.
@@ -324,6 +326,7 @@ class Task:
         self.running = self.verified = self.closed = False
         self.start_wall = 0.0
         self.last_tick = -1
+        self.reads = 0
         self._ai_channels = AIChannelCollection(self)
         self._ao_channels = AOChannelCollection(self)
         self._timing = Timing(self)
@@ -372,6 +375,7 @@ class Task:
         self.running = True
         self.start_wall = time.perf_counter()
         self.last_tick = -1
+        self.reads = 0
         if DRIVER.library is not None and self.device is not None:
             period = 1.0 / self._timing.rate if self.single_point else 0.0
             device = self.device
@@ -404,7 +408,10 @@ class Task:
         self.calls.append(("read",))
         if not self.single_point:
             spin(self.device.read_time())
-            return self.device.volts
+            if DRIVER.library is not None:  # one device: the C driver counts every read
+                return DRIVER.library.fake_package_read(self._handle.value)
+            self.reads += 1
+            return self.device.volts + self.device.volts_per_read * (self.reads - 1)
         period = 1.0 / self._timing.rate
         tick = math.floor((time.perf_counter() - self.start_wall) / period)
         if tick <= self.last_tick:
@@ -584,6 +591,7 @@ def load_library(path: str) -> ctypes.CDLL:
         "fake_refuse": (None, [ctypes.c_int, long, i32]),
         "fake_slow": (None, [ctypes.c_int, long, long, f64]),
         "fake_calls": (long, [ctypes.POINTER(Call), long]),
+        "fake_package_read": (f64, [i64]),
         "fake_reset": (None, []),
     }
     for name, (restype, argtypes) in declared.items():

@@ -169,6 +169,15 @@ void fake_slow(int function, long from, long to, double seconds) {
     slow_seconds = seconds;
 }
 
+/* The next on-demand reading of a task as the nidaqmx package's read gets it: one of the
+ * task's reads (one device, one count), but not a call of the cycle, so not recorded. */
+double fake_package_read(int64_t handle) {
+    Task *task = find((TaskHandle)handle);
+    double value = task->volts + task->per_read * task->reads;
+    task->reads++;
+    return value;
+}
+
 long fake_calls(Call *out, long most) {
     long n = n_calls < most ? n_calls : most;
     memcpy(out, calls, n * sizeof(Call));

@@ -4,7 +4,8 @@
 package (``_fake_nidaqmx.py``) creates and starts its tasks there, as the real package
 does in ``libnidaqmx.so``. Every C call is recorded, so the tests check which calls the
 cycle made, on which task, with which values, and what it did when the driver refused
-a call or took too long. Skipped, saying so, where no C compiler exists.
+a call or took too long, and that on the same readings both engines log the same
+on-demand run. Skipped, saying so, where no C compiler exists.
 """
 
 from __future__ import annotations
@@ -21,7 +22,14 @@ import pytest
 
 from modelfree.config import build_controller, parse_reference
 from modelfree.kernels import fast
-from modelfree.realtime import DAQBackend, PlantLostError, RunnerSettings, run_loop
+from modelfree.realtime import (
+    DAQBackend,
+    FakeClock,
+    PlantLostError,
+    RunnerSettings,
+    read_log,
+    run_loop,
+)
 from modelfree.realtime.engine import choose_engine
 
 from . import _fake_nidaqmx as fake
@@ -83,7 +91,8 @@ def test_on_demand_cycles_call_the_driver_once_each(driver, c_driver) -> None:
     assert [name for name, *_ in fake.recorded_calls(c_driver)] == ["read", "write"] * len(reads)
     assert {task for _, _, task, _, _ in reads} == {ai._handle.value}
     assert {task for _, _, task, _, _ in writes} == {ao._handle.value}
-    volts = 0.02 + 1e-4 * np.arange(len(reads))  # the fake's reading, one step per read
+    # the fake's reading, one step per read; y(0), the first, was read by the package
+    volts = 0.02 + 1e-4 * np.arange(1, len(reads) + 1)
     np.testing.assert_allclose([value for *_, value, _ in reads], volts, rtol=1e-15)
     np.testing.assert_allclose(result.y[executed], volts * 300.0 + 2.0, rtol=1e-13)
     np.testing.assert_allclose([value for *_, value, _ in writes], result.u[executed] / 15.0)
@@ -91,6 +100,39 @@ def test_on_demand_cycles_call_the_driver_once_each(driver, c_driver) -> None:
     assert result.shutdown["sent"] and backend.seq == 400
     # as the Python engine logs the DAQ backend's count: one per read, from 1
     np.testing.assert_array_equal(result.seq[executed], result.k[executed] + 1)
+
+
+def test_both_engines_log_the_same_on_demand_run(driver, c_driver, tmp_path: Path) -> None:
+    """On a virtual clock, given the same readings (an on-demand read of either fake steps
+    by ``volts_per_read``), the two engines log the same run and write the same outputs:
+    the Python engine through the ``nidaqmx`` package, the compiled one through the C
+    driver (and the shutdown's safe output through the package)."""
+    logs, outputs = {}, {}
+    for engine in ("python", "compiled"):
+        c_driver.fake_reset()
+        installed = driver(fake.usb_6218(volts=0.02, volts_per_read=1e-4))
+        backend = DAQBackend("Dev1", rate=RATE, um_per_volt=300.0, um_offset=2.0, amp_gain=15.0)
+        path = tmp_path / f"{engine}.h5"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = run_loop(
+                fast(build_controller("cfdl")),
+                backend,
+                parse_reference("sine:5"),
+                cycles=400,
+                settings=RunnerSettings(rate=RATE, output_limits=(0.0, 120.0), safe_output=1.5),
+                clock=FakeClock(),
+                log=path,
+                engine=engine,
+            )
+        assert result.ok and result.engine == engine
+        logs[engine] = read_log(path).reset_index()
+        through_c = [value for *_, value, _ in calls_of(c_driver, "write")]
+        outputs[engine] = through_c + installed.outputs["Dev1/ao1"]
+    assert len(logs["python"]) == 400 and (logs["python"]["skipped"] == 0).all()
+    assert logs["python"]["y"].nunique() == 400  # every cycle read a new value
+    assert logs["compiled"].equals(logs["python"])
+    assert outputs["compiled"] == outputs["python"] and outputs["python"][-1] == 0.1
 
 
 def test_hardware_timed_cycles_are_paced_by_the_sample_clock(driver, c_driver) -> None:
