@@ -66,23 +66,29 @@ the loaded machine ends no run (neither figure counts in the table)."""
 
 
 def build(folder: Path, source: Path) -> Path:
-    """Compile a benchmark's C program with the system's C compiler; its path."""
+    """Compile a benchmark's C program with the system's C compiler (once per folder)."""
+    program = folder / source.stem
+    if program.exists():
+        return program
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise SystemExit("benchmarks/engine.py needs a C compiler (cc or gcc) for the floors")
-    program = folder / source.stem
     subprocess.run([compiler, "-O2", "-o", str(program), str(source)], check=True)
     return program
 
 
-def pinned(cpu: int | None) -> list[str]:
-    return [] if cpu is None else ["taskset", "-c", str(cpu)]
+def placed(cpu: int | None, priority: int | None = None) -> list[str]:
+    """The command prefix that pins a C program to ``cpu`` and runs it at SCHED_FIFO
+    ``priority``, as ``modelfree run --cpu --priority`` places its loop."""
+    prefix = [] if cpu is None else ["taskset", "-c", str(cpu)]
+    return prefix + ([] if priority is None else ["chrt", "-f", str(priority)])
 
 
 def floor(folder: Path, args: argparse.Namespace) -> dict:
     """Build and run the C busy-spin loop; its figures."""
     program = build(folder, FLOOR_SOURCE)
-    command = [*pinned(args.cpu), str(program), f"{args.rate:g}", f"{args.duration:g}"]
+    command = [*placed(args.cpu, args.priority), str(program), f"{args.rate:g}"]
+    command.append(f"{args.duration:g}")
     values = _pairs(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
     return {
         "loop": "plain C busy-spin loop (the floor)",
@@ -100,11 +106,12 @@ def udp_floor(folder: Path, args: argparse.Namespace) -> dict:
     program = build(folder, UDP_FLOOR_SOURCE)
     size = str(protocol.HEADER.size + 8)  # a STEP carrying one value
     mode = ["busy"] if args.busy_poll else []
-    server = [*pinned(args.server_cpu), str(program), "serve", size, *mode]
+    server = [*placed(args.server_cpu), str(program), "serve", size, *mode]
     proc = subprocess.Popen(server, stdout=subprocess.PIPE, text=True)
     try:
         port = _pairs(proc.stdout.readline())["port"]
-        loop = [*pinned(args.cpu), str(program), "loop", f"{args.rate:g}", f"{args.duration:g}"]
+        loop = [*placed(args.cpu, args.priority), str(program), "loop", f"{args.rate:g}"]
+        loop.append(f"{args.duration:g}")
         out = subprocess.run([*loop, port, size], check=True, capture_output=True, text=True)
     finally:
         proc.kill()
@@ -250,7 +257,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=5.0, help="seconds per loop")
     parser.add_argument("--rate", type=float, default=10_000.0, help="loop rate, Hz")
-    parser.add_argument("--repeat", type=int, default=1, help="rounds of the five loops")
+    parser.add_argument("--repeat", type=int, default=1, help="rounds of the six loops")
     parser.add_argument("--cpu", type=int, default=None, help="pin the loops to this CPU")
     parser.add_argument("--server-cpu", type=int, default=None, help="pin the server to this CPU")
     parser.add_argument("--priority", type=int, default=None, help="SCHED_FIFO for the runs")

@@ -31,6 +31,8 @@
 #include <unistd.h>
 
 #define LARGEST 65536
+#define SMALLEST 8     /* the request's number */
+#define DATAGRAM 65507 /* the most a UDP datagram over IPv4 carries */
 
 static double now(void) {
     struct timespec ts;
@@ -63,9 +65,10 @@ static struct sockaddr_in loopback(int port) {
 
 static int serve(long size, int busy) {
     int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    char *buffer = malloc(LARGEST);
     struct sockaddr_in address = loopback(0);
     socklen_t length = sizeof address;
-    if (fd < 0 || bind(fd, (struct sockaddr *)&address, sizeof address) != 0 ||
+    if (buffer == NULL || fd < 0 || bind(fd, (struct sockaddr *)&address, sizeof address) != 0 ||
         getsockname(fd, (struct sockaddr *)&address, &length) != 0) {
         perror("udp_floor serve");
         return 1;
@@ -73,11 +76,10 @@ static int serve(long size, int busy) {
     if (busy) fcntl(fd, F_SETFL, O_NONBLOCK);
     printf("port=%d\n", ntohs(address.sin_port));
     fflush(stdout);
-    char buffer[LARGEST];
     for (;;) {
         struct sockaddr_in client;
         socklen_t client_length = sizeof client;
-        ssize_t got = recvfrom(fd, buffer, sizeof buffer, 0, (struct sockaddr *)&client,
+        ssize_t got = recvfrom(fd, buffer, LARGEST, 0, (struct sockaddr *)&client,
                                &client_length);
         if (got < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) continue;
@@ -123,6 +125,10 @@ static int loop(double rate, double seconds, int port, long size) {
     char *out = calloc((size_t)size, 1), *in = malloc(LARGEST);
     double *lateness = malloc(sizeof(double) * (size_t)cycles);
     double *cost = malloc(sizeof(double) * (size_t)cycles);
+    if (out == NULL || in == NULL || lateness == NULL || cost == NULL) {
+        perror("udp_floor loop");
+        return 1;
+    }
     long executed = 0, missed = 0, skipped = 0, unanswered = 0, k = 0;
     uint64_t expected = 0;
     double t0 = now();
@@ -158,14 +164,26 @@ static int loop(double rate, double seconds, int port, long size) {
     printf("cycles=%ld missed=%ld skipped=%ld unanswered=%ld lateness_p99=%.2f cost_p50=%.2f\n",
            executed, missed, skipped, unanswered, 1e6 * percentile(lateness, executed, 99.0),
            1e6 * percentile(cost, executed, 50.0));
+    free(out);
+    free(in);
+    free(lateness);
+    free(cost);
     return 0;
 }
 
-int main(int argc, char **argv) {
-    if (argc >= 3 && strcmp(argv[1], "serve") == 0)
-        return serve(atol(argv[2]), argc > 3 && strcmp(argv[3], "busy") == 0);
-    if (argc == 6 && strcmp(argv[1], "loop") == 0)
-        return loop(atof(argv[2]), atof(argv[3]), atoi(argv[4]), atol(argv[5]));
-    fprintf(stderr, "usage: udp_floor serve SIZE [busy] | udp_floor loop RATE_HZ SECONDS PORT SIZE\n");
+static int usage(void) {
+    fprintf(stderr, "usage: udp_floor serve SIZE [busy] | udp_floor loop RATE_HZ SECONDS PORT "
+                    "SIZE (SIZE: %d to %d bytes, RATE_HZ and SECONDS > 0)\n",
+            SMALLEST, DATAGRAM);
     return 2;
+}
+
+int main(int argc, char **argv) {
+    long size = argc >= 3 ? atol(argv[argc == 6 ? 5 : 2]) : 0;
+    if (size < SMALLEST || size > DATAGRAM) return usage();
+    if ((argc == 3 || argc == 4) && strcmp(argv[1], "serve") == 0)
+        return serve(size, argc == 4 && strcmp(argv[3], "busy") == 0);
+    if (argc == 6 && strcmp(argv[1], "loop") == 0 && atof(argv[2]) > 0.0 && atof(argv[3]) > 0.0)
+        return loop(atof(argv[2]), atof(argv[3]), atoi(argv[4]), size);
+    return usage();
 }

@@ -15,6 +15,7 @@
  * A watchdog task expires `timeout` seconds after its last reset; a write after expiry
  * fails as the real driver's does.
  */
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -173,6 +174,7 @@ void fake_slow(int function, long from, long to, double seconds) {
  * task's reads (one device, one count), but not a call of the cycle, so not recorded. */
 double fake_package_read(int64_t handle) {
     Task *task = find((TaskHandle)handle);
+    if (!task) return NAN; /* not registered: the run stops on a bad measurement */
     double value = task->volts + task->per_read * task->reads;
     task->reads++;
     return value;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -217,3 +218,27 @@ def test_run_warns_when_most_cycles_were_skipped(capsys) -> None:
     assert "their deadlines passed during overruns" in run.skipped_warning(
         summary(800, 201, 0), 1000.0
     )
+
+
+def test_serve_plant_stopped_between_bind_and_serving_closes_its_socket(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A SIGTERM right after the bind (here from inside ``configure_process``) is the
+    server's stop request: it closes the socket and ends with its summary, exit 0."""
+    from modelfree.realtime import server as server_module
+    from modelfree.realtime import timing
+
+    closed = []
+    close = server_module.PlantServer.close
+
+    def recorded_close(self) -> None:
+        closed.append(self.address)
+        close(self)
+
+    monkeypatch.setattr(server_module.PlantServer, "close", recorded_close)
+    monkeypatch.setattr(
+        timing, "configure_process", lambda *_: os.kill(os.getpid(), signal.SIGTERM)
+    )
+    assert main(["serve-plant", "piezo", "--port", "0"]) == 0
+    assert len(closed) == 1
+    assert "stopped by SIGTERM: served 0 requests" in capsys.readouterr().out

@@ -99,9 +99,11 @@ eta = {{ low = 0.2, high = 1.0 }}
 """A random sweep whose rows take a while in the Python loop (``--engine python``)."""
 
 
-def _default_sigint() -> None:
-    """In the child: SIGINT raises KeyboardInterrupt even if this test run ignores it."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
+def _default_signals() -> None:
+    """In the child: the stop signals take their default action even if this test run
+    ignores them (as under ``nohup``), so the command's own handling is what is tested."""
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, signal.SIG_DFL)
 
 
 def interrupt(
@@ -113,7 +115,7 @@ def interrupt(
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_default_sigint,
+        preexec_fn=_default_signals,
     )
     deadline = time.monotonic() + timeout
     while proc.poll() is None and time.monotonic() < deadline:

@@ -13,6 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
+from modelfree._interrupt import terminate_as_interrupt
 from modelfree.cli import main
 from modelfree.studies import backend
 
@@ -75,8 +76,11 @@ def test_a_hung_up_tuning_keeps_its_best_point_and_resumes(
     assert (out / "convergence.png").exists()
 
 
-def test_local_workers_leave_sigint_and_sighup_to_the_parent_and_die_on_sigterm():
-    with ProcessPoolExecutor(max_workers=1, initializer=backend._worker_signals) as pool:
+def test_local_workers_leave_sigint_and_sighup_to_the_parent_and_die_on_sigterm() -> None:
+    with (
+        terminate_as_interrupt(),  # as under the CLI: the parent's handlers are its own
+        ProcessPoolExecutor(max_workers=1, initializer=backend._worker_signals) as pool,
+    ):
         handlers = pool.submit(_handlers).result()
     assert handlers == {
         "SIGINT": signal.SIG_IGN,

@@ -10,6 +10,7 @@ one line, and 128 plus the signal's number.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -120,7 +121,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt as interrupt:
         by = f" by {interrupt}" if isinstance(interrupt, Terminated) else ""
-        print(f"modelfree {args.command}: interrupted{by}", file=sys.stderr)
+        with contextlib.suppress(OSError):  # after a hangup the terminal may be gone
+            print(f"modelfree {args.command}: interrupted{by}", file=sys.stderr)
         return exit_code(interrupt)
     finally:
         warnings.formatwarning = format_warning

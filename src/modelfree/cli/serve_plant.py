@@ -222,15 +222,38 @@ def serve(args: argparse.Namespace) -> int:
     """Build the plant and serve it until a signal stops the server."""
     from modelfree.config import build_plant
     from modelfree.realtime import StopRequest
-    from modelfree.realtime.server import PlantServer
     from modelfree.realtime.timing import configure_process
 
     options = OPTIONS.resolve(args)
     plant = build_plant(args.plant, **options["plant_params"])
     _check_options(options, float(plant.dt))
+    stop = StopRequest()
+    with stop.signals():  # from the bind on: a signal then still closes the socket
+        server = _bind(plant, options)
+        try:
+            configure_process(options["cpu"], options["priority"])
+            bound_host, bound_port = server.address
+            _print(
+                f"serving {args.plant} on udp://{bound_host}:{bound_port} (seed "
+                f"{options['seed']}, one dt = {plant.dt:g} s per request: run the loop at "
+                f"{1.0 / plant.dt:g} Hz; watchdog {server.watchdog * 1e3:g} ms, safe output "
+                f"{server.safe_output:g}); Ctrl-C stops"
+            )
+            if not server.latency.is_zero:
+                _print(f"replies to STEP and HOLD delayed by {server.latency.describe()}")
+            server.serve_forever(stop)
+        finally:
+            server.close()
+    _print(_summary(server, stop))
+
+
+def _bind(plant: Any, options: dict[str, Any]) -> Any:
+    """The plant server bound to ``--host`` and ``--port`` (a refused bind is bad input)."""
+    from modelfree.realtime.server import PlantServer
+
     host, port = options["host"], options["port"]
     try:
-        server = PlantServer(
+        return PlantServer(
             plant,
             host,
             port,
@@ -244,22 +267,6 @@ def serve(args: argparse.Namespace) -> int:
         )
     except OSError as error:
         raise ValueError(f"cannot bind udp://{host}:{port}: {error.strerror or error}") from None
-    configure_process(options["cpu"], options["priority"])
-    bound_host, bound_port = server.address
-    _print(
-        f"serving {args.plant} on udp://{bound_host}:{bound_port} (seed {options['seed']}, one "
-        f"dt = {plant.dt:g} s per request: run the loop at {1.0 / plant.dt:g} Hz; watchdog "
-        f"{server.watchdog * 1e3:g} ms, safe output {server.safe_output:g}); Ctrl-C stops"
-    )
-    if not server.latency.is_zero:
-        _print(f"replies to STEP and HOLD delayed by {server.latency.describe()}")
-    stop = StopRequest()
-    with stop.signals():
-        try:
-            server.serve_forever(stop)
-        finally:
-            server.close()
-    _print(_summary(server, stop))
     return 0
 
 

@@ -36,13 +36,13 @@ from __future__ import annotations
 
 import contextlib
 import signal
-import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from modelfree._interrupt import Terminated, handling
 from modelfree.realtime.backends import PlantBusyError, PlantLostError
 from modelfree.realtime.settings import RunResult
 from modelfree.realtime.timing import TimingSummary
@@ -189,23 +189,11 @@ class StopRequest:
 
         Signals the process ignores (``nohup`` ignores SIGHUP) stay ignored. The
         previous handlers come back at the end. Outside the main thread, where
-        Python cannot install handlers, nothing is installed.
+        Python cannot install handlers, nothing is installed
+        (:func:`modelfree._interrupt.handling`).
         """
-        if threading.current_thread() is not threading.main_thread():
+        with handling(HANDLED, self._handler):
             yield self
-            return
-        previous: dict[int, Any] = {}
-        try:
-            for signum in HANDLED:
-                old = signal.getsignal(signum)
-                if old is signal.SIG_IGN:
-                    continue
-                signal.signal(signum, self._handler)
-                previous[signum] = signal.SIG_DFL if old is None else old
-            yield self
-        finally:
-            for signum, old in previous.items():
-                signal.signal(signum, old)
 
 
 class RunState(Protocol):
@@ -359,6 +347,8 @@ def _classify(cause: BaseException | None) -> tuple[str, str, int | None]:
     if isinstance(cause, RunInterruptedError) and cause.signum == REQUESTED:
         return status, "stop requested", None
     if isinstance(cause, RunInterruptedError):
+        return status, f"{cause} received", cause.signum
+    if isinstance(cause, Terminated):
         return status, f"{cause} received", cause.signum
     if isinstance(cause, KeyboardInterrupt):
         return status, "KeyboardInterrupt", int(signal.SIGINT)

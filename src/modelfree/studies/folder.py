@@ -29,7 +29,8 @@ Rules
   value alone (:func:`cell`), never re-read and re-written. The derived files (the
   summary and the like) are removed when a study (re)starts, so that only a
   finished or stopped study has them.
-- On ``KeyboardInterrupt`` (SIGINT) the table keeps every finished row,
+- On ``KeyboardInterrupt`` (SIGINT; under the CLI also SIGTERM and SIGHUP, which
+  raise one: :mod:`modelfree._interrupt`) the table keeps every finished row,
   ``study.json`` says "interrupted", the study writes its summary, and the
   interrupt propagates; any other exception is recorded as "failed" likewise. A
   killed process leaves the status "running" and a table that is still
