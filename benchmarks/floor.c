@@ -10,25 +10,8 @@
  */
 #include <stdio.h>
 #include <stdlib.h>
-#include <time.h>
 
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int ascending(const void *a, const void *b) {
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-static double percentile(const double *sorted, long n, double q) {
-    double rank = q / 100.0 * (double)(n - 1);
-    long low = (long)rank;
-    long high = low + 1 < n ? low + 1 : low;
-    return sorted[low] + (rank - (double)low) * (sorted[high] - sorted[low]);
-}
+#include "floor.h"
 
 int main(int argc, char **argv) {
     if (argc != 3) {
@@ -57,7 +40,7 @@ int main(int argc, char **argv) {
             k++;
         }
     }
-    qsort(lateness, (size_t)executed, sizeof(double), ascending);
+    sort_values(lateness, executed);
     printf("cycles=%ld missed=%ld skipped=%ld lateness_p50=%.2f lateness_p99=%.2f "
            "lateness_p999=%.2f lateness_max=%.2f\n",
            executed, missed, skipped, 1e6 * percentile(lateness, executed, 50.0),

@@ -27,32 +27,13 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
-#include <time.h>
 #include <unistd.h>
+
+#include "floor.h"
 
 #define LARGEST 65536
 #define SMALLEST 8     /* the request's number */
 #define DATAGRAM 65507 /* the most a UDP datagram over IPv4 carries */
-
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static int ascending(const void *a, const void *b) {
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
-static double percentile(double *values, long n, double q) {
-    if (n == 0) return 0.0;
-    qsort(values, (size_t)n, sizeof(double), ascending);
-    double rank = q / 100.0 * (double)(n - 1);
-    long low = (long)rank;
-    long high = low + 1 < n ? low + 1 : low;
-    return values[low] + (rank - (double)low) * (values[high] - values[low]);
-}
 
 static struct sockaddr_in loopback(int port) {
     struct sockaddr_in address;
@@ -161,6 +142,8 @@ static int loop(double rate, double seconds, int port, long size) {
             request(fd, out, size, expected);
         }
     }
+    sort_values(lateness, executed);
+    sort_values(cost, executed);
     printf("cycles=%ld missed=%ld skipped=%ld unanswered=%ld lateness_p99=%.2f cost_p50=%.2f\n",
            executed, missed, skipped, unanswered, 1e6 * percentile(lateness, executed, 99.0),
            1e6 * percentile(cost, executed, 50.0));

@@ -74,6 +74,24 @@ def sim_run(engine: str, case: dict, tmp_path: Path) -> tuple:
     )
 
 
+def failing_run(
+    backend: SimBackend, path: Path, settings: RunnerSettings, cycles: int, match: str
+) -> tuple:
+    """A compiled CFDL run on a FakeClock, logged to ``path``, that must raise a
+    RuntimeError matching ``match``: its result and its log."""
+    with pytest.raises(RuntimeError, match=match) as raised:
+        run_loop(
+            fast(build_controller("cfdl")),
+            backend,
+            SINE,
+            cycles=cycles,
+            settings=settings,
+            clock=FakeClock(),
+            log=path,
+        )
+    return raised.value.run_result, read_log(path)
+
+
 CASES = {
     "MFAPC, noisy stage": {"controller": "mfapc", "plant": "piezo"},
     "CFDL, noisy cubic": {
@@ -293,17 +311,7 @@ def test_a_supervisor_that_fails_ends_the_run_safely_with_every_row_logged(
     backend = SimBackend(build_plant("piezo"), seed=0)
     path = tmp_path / "failed.h5"
     settings = RunnerSettings(rate=RATE, safe_output=1.5, log_block=250, memory_rows=1000)
-    with pytest.raises(RuntimeError, match="the supervisor failed") as raised:
-        run_loop(
-            fast(build_controller("cfdl")),
-            backend,
-            SINE,
-            cycles=50_000,
-            settings=settings,
-            clock=FakeClock(),
-            log=path,
-        )
-    result, frame = raised.value.run_result, read_log(path)
+    result, frame = failing_run(backend, path, settings, 50_000, "the supervisor failed")
     assert result.engine == "compiled" and result.exit_code == 1
     assert "the supervisor failed" in result.message and frame.attrs["status"] == result.status
     assert 1000 <= len(frame) == result.shutdown["plant_cycles"] == backend.emulator.index < 50_000
@@ -430,17 +438,7 @@ def test_a_cycle_that_raises_in_its_thread_ends_the_run_through_the_shutdown(
     backend = SimBackend(build_plant("piezo"), seed=0)
     path = tmp_path / "broken.h5"
     settings = RunnerSettings(rate=RATE, safe_output=2.5)
-    with pytest.raises(RuntimeError, match="the cycle broke") as raised:
-        run_loop(
-            fast(build_controller("cfdl")),
-            backend,
-            SINE,
-            cycles=100,
-            settings=settings,
-            clock=FakeClock(),
-            log=path,
-        )
-    result, frame = raised.value.run_result, read_log(path)
+    result, frame = failing_run(backend, path, settings, 100, "the cycle broke")
     assert result.engine == "compiled" and (result.status, result.exit_code) == ("error", 1)
     assert frame.attrs["status"] == "error" and "the cycle broke" in frame.attrs["message"]
     assert len(frame) == 0 and backend.emulator.u == 2.5
