@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from modelfree.realtime import protocol, read_log
+from modelfree.realtime.backends.udp import REPLY_BUDGET
 
 FLOOR_SOURCE = Path(__file__).with_name("floor.c")
 UDP_FLOOR_SOURCE = Path(__file__).with_name("udp_floor.c")
@@ -112,7 +113,8 @@ def udp_floor(folder: Path, args: argparse.Namespace) -> dict:
         port = _pairs(proc.stdout.readline())["port"]
         loop = [*placed(args.cpu, args.priority), str(program), "loop", f"{args.rate:g}"]
         loop.append(f"{args.duration:g}")
-        out = subprocess.run([*loop, port, size], check=True, capture_output=True, text=True)
+        loop += [port, size, f"{REPLY_BUDGET!r}"]
+        out = subprocess.run(loop, check=True, capture_output=True, text=True)
     finally:
         proc.kill()
         proc.wait()

@@ -1,7 +1,7 @@
 /* The machine's floor over UDP: a plain C loop exchanging datagrams with a plain C server.
  *
  *     udp_floor serve SIZE [busy]
- *     udp_floor loop RATE_HZ SECONDS PORT SIZE
+ *     udp_floor loop RATE_HZ SECONDS PORT SIZE BUDGET
  *
  * serve binds a free UDP port on 127.0.0.1, prints "port=N" and answers every datagram
  * with the same bytes, sleeping in recv or, with "busy", spinning on a non-blocking
@@ -10,8 +10,8 @@
  *
  * loop keeps the rules of modelfree's runners against a plant server, with nothing to
  * compute: absolute deadlines t0 + k / RATE (time zero at the end of cycle 0); spin to
- * the deadline; wait up to 0.75 period (the UDP backend's default reply budget) for the
- * reply numbered as expected, discarding any other; send the next request, numbered one
+ * the deadline; wait up to BUDGET periods (benchmarks/engine.py passes the UDP backend's
+ * default reply budget) for the reply numbered as expected, discarding any other; send the next request, numbered one
  * on. A cycle whose reply did not come in time is unanswered, and skipped. A cycle is
  * missed when it ends after the next deadline; after a miss (or an unanswered wait that
  * ran past it) the cycles whose deadlines passed are skipped, and one request numbered
@@ -93,7 +93,7 @@ static int reply(int fd, char *in, uint64_t expected, double budget) {
     }
 }
 
-static int loop(double rate, double seconds, int port, long size) {
+static int loop(double rate, double seconds, int port, long size, double budget) {
     double period = 1.0 / rate;
     long cycles = (long)(rate * seconds + 0.5);
     int fd = socket(AF_INET, SOCK_DGRAM, 0);
@@ -119,7 +119,7 @@ static int loop(double rate, double seconds, int port, long size) {
         }
         int late;
         long first;
-        if (k > 0 && !reply(fd, in, expected, 0.75 * period)) {
+        if (k > 0 && !reply(fd, in, expected, budget * period)) {
             unanswered++;
             first = k;
             end = now();
@@ -156,17 +156,18 @@ static int loop(double rate, double seconds, int port, long size) {
 
 static int usage(void) {
     fprintf(stderr, "usage: udp_floor serve SIZE [busy] | udp_floor loop RATE_HZ SECONDS PORT "
-                    "SIZE (SIZE: %d to %d bytes, RATE_HZ and SECONDS > 0)\n",
+                    "SIZE BUDGET (SIZE: %d to %d bytes; RATE_HZ, SECONDS, BUDGET > 0)\n",
             SMALLEST, DATAGRAM);
     return 2;
 }
 
 int main(int argc, char **argv) {
-    long size = argc >= 3 ? atol(argv[argc == 6 ? 5 : 2]) : 0;
+    long size = argc >= 3 ? atol(argv[argc == 7 ? 5 : 2]) : 0;
     if (size < SMALLEST || size > DATAGRAM) return usage();
     if ((argc == 3 || argc == 4) && strcmp(argv[1], "serve") == 0)
         return serve(size, argc == 4 && strcmp(argv[3], "busy") == 0);
-    if (argc == 6 && strcmp(argv[1], "loop") == 0 && atof(argv[2]) > 0.0 && atof(argv[3]) > 0.0)
-        return loop(atof(argv[2]), atof(argv[3]), atoi(argv[4]), size);
+    if (argc == 7 && strcmp(argv[1], "loop") == 0 && atof(argv[2]) > 0.0 && atof(argv[3]) > 0.0 &&
+        atof(argv[6]) > 0.0)
+        return loop(atof(argv[2]), atof(argv[3]), atoi(argv[4]), size, atof(argv[6]));
     return usage();
 }

@@ -8,10 +8,12 @@ from pathlib import Path
 import pytest
 
 from modelfree.realtime import protocol
+from modelfree.realtime.backends.udp import REPLY_BUDGET
 
 BENCHMARKS = Path(__file__).parents[2] / "benchmarks"
 COMPILER = shutil.which("cc") or shutil.which("gcc")
 STEP_SIZE = str(protocol.HEADER.size + 8)
+BUDGET = repr(REPLY_BUDGET)
 
 pytestmark = pytest.mark.skipif(COMPILER is None, reason="no C compiler (cc or gcc) to build")
 
@@ -47,7 +49,7 @@ def test_udp_floor_answered_by_its_echo_server(tmp_path: Path) -> None:
     try:
         port = str(int(_pairs(server.stdout.readline())["port"]))
         done = subprocess.run(
-            [program, "loop", "200", "0.5", port, STEP_SIZE], capture_output=True, text=True
+            [program, "loop", "200", "0.5", port, STEP_SIZE, BUDGET], capture_output=True, text=True
         )
     finally:
         server.kill()
@@ -61,7 +63,7 @@ def test_udp_floor_answered_by_its_echo_server(tmp_path: Path) -> None:
 def test_udp_floor_without_a_server_skips_every_cycle_after_the_first(tmp_path: Path) -> None:
     program = _build(tmp_path, "udp_floor")
     done = subprocess.run(
-        [program, "loop", "1000", "0.1", str(_free_port()), STEP_SIZE],
+        [program, "loop", "1000", "0.1", str(_free_port()), STEP_SIZE, BUDGET],
         capture_output=True,
         text=True,
     )

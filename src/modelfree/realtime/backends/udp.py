@@ -16,7 +16,7 @@ an earlier request). The server refuses any request that is not the next one
 expected, so a request it never received (a full receive buffer) ends the run
 with the server's ERROR as :class:`~modelfree.realtime.backends.PlantLostError`.
 
-Reply budget: ``reply_timeout`` defaults to 0.75 period from the start of the
+Reply budget: ``reply_timeout`` defaults to :data:`REPLY_BUDGET` (0.75) period from the start of the
 read, so a late reply is still used when it leaves a quarter period for the
 control step and the write (MFAPC takes about 10 us). A reply later than that
 makes ``read`` return ``None``: the runner then skips the cycle and holds the
@@ -39,8 +39,10 @@ import numpy as np
 from modelfree.realtime import protocol
 from modelfree.realtime.backends import PlantBusyError, PlantLostError
 
-__all__ = ["UDPBackend"]
+__all__ = ["REPLY_BUDGET", "UDPBackend"]
 
+REPLY_BUDGET = 0.75
+"""The default ``reply_timeout``, in periods (see the module docstring)."""
 RELEASE_ATTEMPTS = 5
 """CLOSE datagrams sent, each waiting ``RELEASE_WAIT`` s for the reply, before giving up."""
 RELEASE_WAIT = 0.02
@@ -60,7 +62,8 @@ class UDPBackend:
         lost plant, and must equal the served plant's sample time (checked at
         :meth:`open`).
     reply_timeout : float, optional
-        Longest wait in ``read`` for the expected reply (default 0.75 period).
+        Longest wait in ``read`` for the expected reply (default :data:`REPLY_BUDGET`
+        period).
     lost_after : int, optional
         Consecutive cycles without a reply after which the plant counts as lost
         (>= 1); default: 100 ms worth of periods (1000 at 10 kHz), at least 5. A
@@ -108,7 +111,8 @@ class UDPBackend:
             )
         self.host, self.port = host, port
         self.period = float(period)
-        self.reply_timeout = 0.75 * self.period if reply_timeout is None else float(reply_timeout)
+        default = REPLY_BUDGET * self.period
+        self.reply_timeout = default if reply_timeout is None else float(reply_timeout)
         self.lost_after = lost_after
         self.seed = seed
         self.open_timeout = float(open_timeout)
