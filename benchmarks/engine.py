@@ -12,7 +12,7 @@ Runs, one after another, each for ``--duration`` seconds at ``--rate`` (5 s at 1
    polling as the plant server is: what this machine's scheduling and loopback cost a
    loop over UDP with nothing to compute and a server with nothing to do;
 4. ``modelfree run`` with either engine against ``modelfree serve-plant piezo`` over UDP
-   (one server for both).
+   (one server for both, warmed up first by an unmeasured 0.5 s session).
 
 Each ``modelfree run`` is a subprocess started as a user starts it, its figures read from
 its log's timing summary. With ``--repeat N`` the six loops run N times, one round after
@@ -61,6 +61,9 @@ FLOOR_SOURCE = Path(__file__).with_name("floor.c")
 UDP_FLOOR_SOURCE = Path(__file__).with_name("udp_floor.c")
 RUN = [sys.executable, "-m", "modelfree.cli", "run", "--controller", "mfapc"]
 FIGURES = ("missed", "skipped", "unanswered", "p99", "c50")
+WARM_UP = 0.5
+"""Seconds of an unmeasured session each new plant server answers first: its first
+requests are slow (a burst of skipped cycles), and neither engine should meet them."""
 PATIENCE = 2.0
 """Seconds the server's watchdog and the runner's lost-plant check wait, so that a stall of
 the loaded machine ends no run (neither figure counts in the table)."""
@@ -234,6 +237,8 @@ def round_of_runs(folder: Path, args: argparse.Namespace) -> dict[str, dict]:
     rows["udp floor"] = udp_floor(folder, args)
     proc, port = serve(args)
     try:
+        warm = argparse.Namespace(**{**vars(args), "duration": WARM_UP})
+        run("warm-up", f"udp://127.0.0.1:{port}", "python", folder, warm)
         for engine in ("compiled", "python"):
             label = f"modelfree run --engine {engine}, UDP plant server"
             rows[f"{engine} udp"] = run(label, f"udp://127.0.0.1:{port}", engine, folder, args)
