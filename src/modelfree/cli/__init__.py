@@ -3,8 +3,9 @@
 Each subcommand lives in its own module with a ``register(subparsers)`` function
 that adds its parser and sets ``func``. User errors (bad arguments, bad files,
 bad parameter values) print one line on stderr and exit with code 2; no
-traceback. Ctrl-C, SIGTERM and SIGHUP stop any command alike (:mod:`modelfree._interrupt`):
-one line, and 128 plus the signal's number.
+traceback. SIGTERM and SIGHUP stop any command as Ctrl-C does
+(:mod:`modelfree._interrupt`): where the command does not handle them itself (``run``,
+``serve-plant`` and ``scope`` do), one line and 128 plus the signal's number.
 """
 
 from __future__ import annotations
