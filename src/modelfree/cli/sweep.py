@@ -100,12 +100,14 @@ def run_into_folder(
     study: Any,
     options: Resolved,
     files: Callable[[Path], list[Path]],
+    report: Callable[[Any], str] | None = None,
 ) -> int:
     """Run a study into ``--out`` on the executor the options ask for, then print its
-    ``summary.md`` and the files written (``files(out)``); the exit code."""
+    report (``report(result)``, by default the folder's ``summary.md``) and the files
+    written (``files(out)``); the exit code."""
     out = Path(options["out"])
     with open_from_args(options) as executor:
-        run_study(
+        result = run_study(
             study,
             executor,
             progress=options["progress"],
@@ -114,6 +116,6 @@ def run_into_folder(
             resume=options["resume"],
             where=options.where("out"),
         )
-    print((out / "summary.md").read_text(encoding="utf-8"))
+    print(report(result) if report else (out / "summary.md").read_text(encoding="utf-8"))
     print("wrote " + ", ".join(str(p) for p in files(out)), file=sys.stderr)
     return 0

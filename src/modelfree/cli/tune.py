@@ -12,11 +12,9 @@ as an uninterrupted run would. See :mod:`modelfree.studies.tune` for the study f
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 from modelfree.cli._options import Option, OptionTable
-from modelfree.cli.sweep import EXECUTION, RESUME, open_from_args
+from modelfree.cli.sweep import EXECUTION, RESUME, run_into_folder
 
 OPTIONS = OptionTable(
     Option(
@@ -49,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the study, tune, write the report files and print the report."""
     import dataclasses
 
-    from modelfree.studies.tune import load_tune, run_tune, tune_files
+    from modelfree.studies.tune import TuneResult, load_tune, run_tune, tune_files
 
     options = OPTIONS.resolve(args)
     study = load_tune(args.study)
@@ -58,17 +56,4 @@ def run(args: argparse.Namespace) -> int:
         if value < _LEAST[key]:
             raise ValueError(f"{options.where(key)}={value} must be >= {_LEAST[key]}")
     study = dataclasses.replace(study, **overrides)
-    out = Path(options["out"])
-    with open_from_args(options) as executor:
-        result = run_tune(
-            study,
-            executor,
-            progress=options["progress"],
-            engine=options["engine"],
-            out=out,
-            resume=options["resume"],
-            where=options.where("out"),
-        )
-    print(result.report())
-    print("wrote " + ", ".join(str(p) for p in tune_files(out)), file=sys.stderr)
-    return 0
+    return run_into_folder(run_tune, study, options, tune_files, report=TuneResult.report)
